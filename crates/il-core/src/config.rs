@@ -1,0 +1,168 @@
+//! The loop's configuration, checked once into a [`LoopParams`] that cannot hold a bad value.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::ConfigError;
+use crate::schedule::{BetaSchedule, BudgetSchedule};
+
+/// Settings of one DAgger / QE-DAgger run, as written in a config file.
+///
+/// Unknown fields are rejected, so a misspelt setting fails instead of silently keeping its
+/// default. Call [`check`](LoopConfig::check) to turn it into [`LoopParams`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoopConfig {
+    /// Most iterations (policy updates) to run.
+    pub iterations: usize,
+    /// Stop once this many expert queries have been made (checked after each iteration).
+    #[serde(default)]
+    pub max_queries: Option<u64>,
+    /// Rollout episodes per iteration (the thesis and the original code: 1).
+    #[serde(default = "one")]
+    pub episodes_per_iteration: usize,
+    /// Probability that the expert acts at a step, per iteration.
+    #[serde(default = "expert_first")]
+    pub beta: BetaSchedule,
+    /// Queries per iteration (ignored by the label-everything selector of classic DAgger).
+    pub budget: BudgetSchedule,
+    /// Held-out evaluation episodes of the greedy learner (0: no evaluation).
+    #[serde(default = "five")]
+    pub eval_episodes: usize,
+    /// Evaluate every this many iterations (and after the first and the last).
+    #[serde(default = "one")]
+    pub eval_every: usize,
+    /// End an episode once the env's success flag has held for this many consecutive steps
+    /// (the thesis's Fetch rule: 5).
+    #[serde(default)]
+    pub success_hold: Option<usize>,
+    /// A cap on episode length on top of the env's own time limit.
+    #[serde(default)]
+    pub max_episode_steps: Option<usize>,
+}
+
+fn one() -> usize {
+    1
+}
+fn five() -> usize {
+    5
+}
+fn expert_first() -> BetaSchedule {
+    BetaSchedule::ExpertFirst
+}
+
+impl LoopConfig {
+    /// QE-DAgger defaults with budget `b` per iteration for `iterations` iterations.
+    pub fn qe_dagger(iterations: usize, b: usize) -> Self {
+        LoopConfig {
+            iterations,
+            max_queries: None,
+            episodes_per_iteration: 1,
+            beta: BetaSchedule::ExpertFirst,
+            budget: BudgetSchedule::Constant { per_iteration: b },
+            eval_episodes: 5,
+            eval_every: 1,
+            success_hold: None,
+            max_episode_steps: None,
+        }
+    }
+
+    /// Checks every field once; the error names the first bad field and its value.
+    pub fn check(self) -> Result<LoopParams, ConfigError> {
+        if self.iterations == 0 {
+            return Err(ConfigError::new("iterations", 0, "must be at least 1"));
+        }
+        if self.max_queries == Some(0) {
+            return Err(ConfigError::new(
+                "max_queries",
+                0,
+                "must be at least 1 (or absent for no limit)",
+            ));
+        }
+        if self.episodes_per_iteration == 0 {
+            return Err(ConfigError::new("episodes_per_iteration", 0, "must be at least 1"));
+        }
+        if self.eval_every == 0 {
+            return Err(ConfigError::new("eval_every", 0, "must be at least 1"));
+        }
+        if self.success_hold == Some(0) {
+            return Err(ConfigError::new(
+                "success_hold",
+                0,
+                "must be at least 1 step (or absent)",
+            ));
+        }
+        if self.max_episode_steps == Some(0) {
+            return Err(ConfigError::new(
+                "max_episode_steps",
+                0,
+                "must be at least 1 step (or absent)",
+            ));
+        }
+        self.beta.check("beta")?;
+        self.budget.check("budget")?;
+        Ok(LoopParams(self))
+    }
+}
+
+/// A [`LoopConfig`] that passed [`LoopConfig::check`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoopParams(LoopConfig);
+
+impl std::ops::Deref for LoopParams {
+    type Target = LoopConfig;
+    fn deref(&self) -> &LoopConfig {
+        &self.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn check(json: &str, expected_error: Option<&str>) {
+        let parsed: Result<LoopConfig, _> = serde_json::from_str(json);
+        let result = parsed
+            .map_err(|e| e.to_string())
+            .and_then(|c| c.check().map_err(|e| e.to_string()));
+        match (result, expected_error) {
+            (Ok(_), None) => {}
+            (Err(e), Some(want)) => assert!(e.contains(want), "error {e:?} does not contain {want:?}"),
+            (Ok(_), Some(want)) => panic!("{json} was accepted, expected an error containing {want:?}"),
+            (Err(e), None) => panic!("{json} was rejected: {e}"),
+        }
+    }
+
+    #[test]
+    fn configs_are_checked_with_errors_naming_field_and_value() {
+        let budget = r#""budget": {"kind": "constant", "per_iteration": 1}"#;
+        check(&format!(r#"{{"iterations": 10, {budget}}}"#), None);
+        check(&format!(r#"{{"iterations": 0, {budget}}}"#), Some("`iterations` = 0"));
+        check(
+            &format!(r#"{{"iterations": 5, "eval_every": 0, {budget}}}"#),
+            Some("`eval_every` = 0"),
+        );
+        check(
+            &format!(r#"{{"iterations": 5, "success_hold": 0, {budget}}}"#),
+            Some("`success_hold` = 0"),
+        );
+        check(
+            &format!(r#"{{"iterations": 5, "beta": {{"kind": "constant", "beta": -0.5}}, {budget}}}"#),
+            Some("`beta.beta` = -0.5"),
+        );
+        check(
+            r#"{"iterations": 5, "budget": {"kind": "constant", "per_iteration": 0}}"#,
+            Some("`budget.per_iteration` = 0"),
+        );
+        check(
+            &format!(r#"{{"iterations": 5, "iteratoins": 6, {budget}}}"#),
+            Some("unknown field `iteratoins`"),
+        );
+    }
+
+    #[test]
+    fn defaults_follow_the_thesis() {
+        let c: LoopConfig =
+            serde_json::from_str(r#"{"iterations": 3, "budget": {"kind": "constant", "per_iteration": 1}}"#).unwrap();
+        assert_eq!(c, LoopConfig::qe_dagger(3, 1));
+    }
+}

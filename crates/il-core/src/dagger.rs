@@ -1,0 +1,368 @@
+//! The loop of Algorithm 2: roll out the mixed policy, select, label, update, evaluate, record.
+
+use std::collections::HashSet;
+use std::time::Instant;
+
+use rand::RngExt;
+use serde::{Deserialize, Serialize};
+
+use crate::config::LoopParams;
+use crate::data::{Driver, LabelledSet, Pool, PoolEntry};
+use crate::env::Env;
+use crate::error::LoopError;
+use crate::expert::{Expert, Query};
+use crate::learner::Learner;
+use crate::record::IterationRecord;
+use crate::rollout::{EpisodeLimits, StepView, run_episode};
+use crate::seeds::{SeedStreams, Stream};
+use crate::select::{Selection, Selector};
+
+/// Counters of a run, enough (with the labelled set and the learner's parameters) to resume it
+/// after the last finished iteration.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct LoopState {
+    /// Iterations finished.
+    pub iteration: usize,
+    /// Expert queries made so far.
+    pub total_queries: u64,
+    /// Wall seconds spent so far.
+    pub elapsed_seconds: f64,
+}
+
+/// Mean results of held-out evaluation episodes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EvalSummary {
+    /// Mean return.
+    pub mean_return: f64,
+    /// Share of successful episodes, for envs with a success flag.
+    pub success_rate: Option<f64>,
+    /// Mean episode length.
+    pub mean_length: f64,
+}
+
+/// A DAgger / QE-DAgger run: one env, one expert, one learner, one selector.
+///
+/// Classic DAgger is this loop with a selector that labels everything (il-select's `All`).
+/// Every random draw comes from the run's seed through [`SeedStreams`], so the same seed and
+/// config give the same records (but for wall time).
+pub struct QeDagger<E, X, L, S> {
+    params: LoopParams,
+    seeds: SeedStreams,
+    env: E,
+    expert: X,
+    learner: L,
+    selector: S,
+    labelled: LabelledSet,
+    state: LoopState,
+    clock: Instant,
+}
+
+impl<E: Env, X: Expert, L: Learner, S: Selector> QeDagger<E, X, L, S> {
+    /// A new run with an empty labelled set.
+    pub fn new(params: LoopParams, seed: u64, env: E, expert: X, learner: L, selector: S) -> Self {
+        QeDagger {
+            params,
+            seeds: SeedStreams::new(seed),
+            env,
+            expert,
+            learner,
+            selector,
+            labelled: LabelledSet::new(),
+            state: LoopState::default(),
+            clock: Instant::now(),
+        }
+    }
+
+    /// Continues a run from a checkpoint: its counters and labelled set (labels of iterations
+    /// after `state.iteration` are dropped). The learner must already hold the parameters it had
+    /// after that iteration. The next iteration then draws exactly what it would have drawn in
+    /// an uninterrupted run.
+    pub fn resume(mut self, state: LoopState, mut labelled: LabelledSet) -> Self {
+        labelled.truncate_to_iteration(state.iteration);
+        self.labelled = labelled;
+        self.state = state;
+        self.clock = Instant::now();
+        self
+    }
+
+    /// The labelled set, including labels of an iteration that failed midway.
+    pub fn labelled(&self) -> &LabelledSet {
+        &self.labelled
+    }
+
+    /// The run's counters.
+    pub fn state(&self) -> LoopState {
+        LoopState {
+            elapsed_seconds: self.elapsed(),
+            ..self.state
+        }
+    }
+
+    /// The learner.
+    pub fn learner(&self) -> &L {
+        &self.learner
+    }
+
+    /// The learner, mutably (to save it, say).
+    pub fn learner_mut(&mut self) -> &mut L {
+        &mut self.learner
+    }
+
+    /// The expert.
+    pub fn expert(&self) -> &X {
+        &self.expert
+    }
+
+    /// The environment.
+    pub fn env(&self) -> &E {
+        &self.env
+    }
+
+    /// The run's parameters.
+    pub fn params(&self) -> &LoopParams {
+        &self.params
+    }
+
+    /// Gives back the parts.
+    pub fn into_parts(self) -> (E, X, L, S, LabelledSet) {
+        (self.env, self.expert, self.learner, self.selector, self.labelled)
+    }
+
+    /// Whether the run reached its iteration or query limit.
+    pub fn is_finished(&self) -> bool {
+        self.state.iteration >= self.params.iterations
+            || self.params.max_queries.is_some_and(|m| self.state.total_queries >= m)
+    }
+
+    /// Runs the remaining iterations, calling `on_record` after each.
+    pub fn run(&mut self, mut on_record: impl FnMut(&IterationRecord)) -> Result<(), LoopError> {
+        while !self.is_finished() {
+            let record = self.iterate()?;
+            on_record(&record);
+        }
+        Ok(())
+    }
+
+    fn elapsed(&self) -> f64 {
+        self.state.elapsed_seconds + self.clock.elapsed().as_secs_f64()
+    }
+
+    fn limits(&self) -> EpisodeLimits {
+        EpisodeLimits {
+            success_hold: self.params.success_hold,
+            max_steps: self.params.max_episode_steps,
+        }
+    }
+
+    /// Runs one iteration of Algorithm 2 and returns its record.
+    ///
+    /// On an error the iteration is not counted as finished, but every label gathered before the
+    /// error stays in the labelled set and in the query count.
+    pub fn iterate(&mut self) -> Result<IterationRecord, LoopError> {
+        let i = self.state.iteration + 1;
+        let it = i as u64;
+        let beta = self.params.beta.beta(i);
+        let budget = self.params.budget.budget(i);
+        let queries_before = self.state.total_queries;
+
+        // 1. Roll out pi_i = beta * expert + (1 - beta) * learner. Expert-driven steps are queries
+        //    and are labelled at once; learner-driven steps wait in the pool.
+        let action_space = self.env.action_space().clone();
+        let mut pool = Pool::new();
+        let mut returns = 0.0;
+        let mut steps = 0;
+        let mut successes = Vec::new();
+        for ep in 0..self.params.episodes_per_iteration {
+            let seed = self.seeds.seed(Stream::Rollout, it, ep as u64);
+            let mut coin = self.seeds.rng(Stream::Mixing, it, ep as u64);
+            let context = format!("iteration {i}, rollout episode {ep}");
+            let limits = self.limits();
+            let (expert, learner, labelled, state) =
+                (&mut self.expert, &mut self.learner, &mut self.labelled, &mut self.state);
+            let episode = run_episode(&mut self.env, seed, limits, &context, |view: StepView<'_>| {
+                let expert_drives = coin.random::<f64>() < beta;
+                let at = || format!("{context}, step {}", view.step);
+                if expert_drives {
+                    let action = expert
+                        .label(Query {
+                            obs: view.obs,
+                            expert_obs: view.expert_obs,
+                        })
+                        .map_err(|source| LoopError::Expert { context: at(), source })?;
+                    state.total_queries += 1;
+                    action_space
+                        .check_action(&action)
+                        .map_err(|source| LoopError::BadLabel { context: at(), source })?;
+                    labelled.push(view.obs.clone(), action.clone(), Driver::Expert, i);
+                    pool.push(PoolEntry {
+                        obs: view.obs.clone(),
+                        expert_obs: view.expert_obs.clone(),
+                        driver: Driver::Expert,
+                        episode: ep,
+                        step: view.step,
+                    });
+                    Ok(action)
+                } else {
+                    pool.push(PoolEntry {
+                        obs: view.obs.clone(),
+                        expert_obs: view.expert_obs.clone(),
+                        driver: Driver::Learner,
+                        episode: ep,
+                        step: view.step,
+                    });
+                    learner
+                        .act(view.obs)
+                        .map_err(|source| LoopError::Learner { context: at(), source })
+                }
+            })?;
+            returns += episode.total_reward;
+            steps += episode.length;
+            successes.extend(episode.success);
+        }
+        // 2. Select B_i learner-driven states and label them.
+        let selection = if pool.learner_indices().is_empty() {
+            Selection::default()
+        } else {
+            let mut rng = self.seeds.rng(Stream::Selection, it, 0);
+            let selection = self
+                .selector
+                .select(&pool, &mut self.learner, budget, &mut rng)
+                .map_err(|source| LoopError::Select { iteration: i, source })?;
+            self.check_selection(&pool, &selection, budget, i)?;
+            selection
+        };
+        for pick in &selection.picks {
+            let entry = &pool.entries()[pick.index];
+            let context = || {
+                format!(
+                    "iteration {i}, labelling pool state {} (episode {}, step {})",
+                    pick.index, entry.episode, entry.step
+                )
+            };
+            let action = self.expert.label(entry.query()).map_err(|source| LoopError::Expert {
+                context: context(),
+                source,
+            })?;
+            self.state.total_queries += 1;
+            action_space
+                .check_action(&action)
+                .map_err(|source| LoopError::BadLabel {
+                    context: context(),
+                    source,
+                })?;
+            self.labelled.push(entry.obs.clone(), action, Driver::Learner, i);
+        }
+        let queries = self.state.total_queries - queries_before;
+
+        // 3. Train pi_{i+1} on the aggregated set.
+        let mut train_loss = None;
+        if queries > 0 {
+            let mut rng = self.seeds.rng(Stream::Training, it, 0);
+            let stats = self
+                .learner
+                .update(&self.labelled, &mut rng)
+                .map_err(|source| LoopError::Learner {
+                    context: format!("iteration {i}, update"),
+                    source,
+                })?;
+            train_loss = stats.loss;
+        }
+
+        // 4. Evaluate the greedy learner on held-out seeds.
+        self.state.iteration = i;
+        let last = self.is_finished();
+        let eval = if self.params.eval_episodes > 0 && (i == 1 || last || i % self.params.eval_every == 0) {
+            Some(self.evaluate(i)?)
+        } else {
+            None
+        };
+
+        let n = self.params.episodes_per_iteration as f64;
+        Ok(IterationRecord {
+            iteration: i,
+            total_queries: self.state.total_queries,
+            queries,
+            labelled: self.labelled.len(),
+            beta,
+            budget,
+            train_return: returns / n,
+            train_steps: steps,
+            train_success: (!successes.is_empty())
+                .then(|| successes.iter().filter(|&&s| s).count() as f64 / successes.len() as f64),
+            eval_mean_return: eval.map(|e| e.mean_return),
+            eval_success_rate: eval.and_then(|e| e.success_rate),
+            eval_mean_length: eval.map(|e| e.mean_length),
+            mean_utility: selection.mean_utility(),
+            train_loss,
+            wall_seconds: self.elapsed(),
+        })
+    }
+
+    /// Evaluates the greedy learner for the configured number of episodes, on the seeds of
+    /// iteration `iteration` of the evaluation stream.
+    pub fn evaluate(&mut self, iteration: usize) -> Result<EvalSummary, LoopError> {
+        let n = self.params.eval_episodes;
+        let (mut total, mut length, mut successes, mut flagged) = (0.0, 0, 0, 0);
+        for ep in 0..n {
+            let seed = self.seeds.seed(Stream::Evaluation, iteration as u64, ep as u64);
+            let context = format!("iteration {iteration}, evaluation episode {ep}");
+            let limits = self.limits();
+            let learner = &mut self.learner;
+            let episode = run_episode(&mut self.env, seed, limits, &context, |view| {
+                learner.act(view.obs).map_err(|source| LoopError::Learner {
+                    context: format!("{context}, step {}", view.step),
+                    source,
+                })
+            })?;
+            total += episode.total_reward;
+            length += episode.length;
+            if let Some(s) = episode.success {
+                flagged += 1;
+                successes += usize::from(s);
+            }
+        }
+        let n = n.max(1) as f64;
+        Ok(EvalSummary {
+            mean_return: total / n,
+            success_rate: (flagged > 0).then(|| successes as f64 / flagged as f64),
+            mean_length: length as f64 / n,
+        })
+    }
+
+    fn check_selection(
+        &self,
+        pool: &Pool,
+        selection: &Selection,
+        budget: usize,
+        iteration: usize,
+    ) -> Result<(), LoopError> {
+        let fail = |reason: String| LoopError::BadSelection {
+            selector: self.selector.name().to_string(),
+            iteration,
+            reason,
+        };
+        if !self.selector.labels_everything() && selection.picks.len() > budget {
+            return Err(fail(format!(
+                "picked {} states with a budget of {budget}",
+                selection.picks.len()
+            )));
+        }
+        let mut seen = HashSet::new();
+        for pick in &selection.picks {
+            match pool.get(pick.index) {
+                None => return Err(fail(format!("picked index {} of a pool of {}", pick.index, pool.len()))),
+                Some(e) if e.driver != Driver::Learner => {
+                    return Err(fail(format!("picked expert-driven state {}", pick.index)));
+                }
+                Some(_) => {}
+            }
+            if !seen.insert(pick.index) {
+                return Err(fail(format!("picked state {} twice", pick.index)));
+            }
+            if pick.utility.is_some_and(|u| u.is_nan()) {
+                return Err(fail(format!("gave state {} a NaN utility", pick.index)));
+            }
+        }
+        Ok(())
+    }
+}
