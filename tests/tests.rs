@@ -1,1 +1,5 @@
-//! tests
+//! Cross-crate tests of the qe-dagger workspace, in one test binary (one module per area).
+
+mod common;
+mod errors;
+mod loop_end_to_end;
