@@ -271,7 +271,7 @@ impl<E: Env, X: Expert, L: Learner, S: Selector> QeDagger<E, X, L, S> {
         // 4. Evaluate the greedy learner on held-out seeds.
         self.state.iteration = i;
         let last = self.is_finished();
-        let eval = if self.params.eval_episodes > 0 && (i == 1 || last || i % self.params.eval_every == 0) {
+        let eval = if self.params.eval_episodes > 0 && (i == 1 || last || i.is_multiple_of(self.params.eval_every)) {
             Some(self.evaluate(i)?)
         } else {
             None

@@ -102,8 +102,8 @@ impl Env for PointMass {
             Action::Discrete(_) => [0.0, -STEP_SIZE],
             Action::Continuous(a) => [STEP_SIZE * a[0], STEP_SIZE * a[1]],
         };
-        for k in 0..2 {
-            self.pos[k] = (self.pos[k] + delta[k]).clamp(-1.0, 1.0);
+        for (p, d) in self.pos.iter_mut().zip(delta) {
+            *p = (*p + d).clamp(-1.0, 1.0);
         }
         self.t += 1;
         let distance = self.distance();

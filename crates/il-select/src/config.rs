@@ -181,14 +181,14 @@ impl SelectorConfig {
                 ));
             }
             similarity.check(&format!("{field}.similarity"))?;
-            if let Some((start, end)) = features {
-                if start >= end {
-                    return Err(ConfigError::new(
-                        format!("{field}.features"),
-                        format!("[{start}, {end}]"),
-                        "must be a non-empty range [start, end)",
-                    ));
-                }
+            if let Some((start, end)) = features
+                && start >= end
+            {
+                return Err(ConfigError::new(
+                    format!("{field}.features"),
+                    format!("[{start}, {end}]"),
+                    "must be a non-empty range [start, end)",
+                ));
             }
         }
         Ok(())
