@@ -195,20 +195,41 @@ fn a_selector_that_breaks_its_contract_is_caught() {
     assert!(err.contains("`duplicating`") && err.contains("twice"), "{err}");
 }
 
+/// The nearest-neighbour learner, whose greedy action fails once it has data.
+#[derive(Default)]
+struct Diverged(OffsetNearestNeighbour);
+
+impl il_core::Policy for Diverged {
+    fn act(&mut self, _: &Observation) -> Result<Action, il_core::LearnerError> {
+        Err(il_core::LearnerError::NotFinite("logit 2 is NaN".into()))
+    }
+}
+
+impl Learner for Diverged {
+    fn update(
+        &mut self,
+        data: &il_core::LabelledSet,
+        rng: &mut SeededRng,
+    ) -> Result<il_core::UpdateStats, il_core::LearnerError> {
+        self.0.update(data, rng)
+    }
+}
+
 #[test]
-fn a_learner_that_rejects_the_observation_is_reported_with_its_context() {
+fn a_failing_learner_is_reported_with_its_context() {
     let mut run = QeDagger::new(
         config(),
         1,
         PointMass::discrete(),
         PointMassExpert::Discrete,
-        OffsetNearestNeighbour::default(),
+        Diverged::default(),
         Uniform,
     );
-    run.iterate().unwrap();
-    assert!(run.iterate().is_ok());
-    // An observation of the wrong size reaches the learner's own check.
-    let mut learner = OffsetNearestNeighbour::default();
-    let err = il_core::Policy::act(&mut learner, &Observation::vector(vec![0.0; 3])).unwrap_err();
-    assert!(err.to_string().contains("4 values"), "{err}");
+    let first = run.iterate().unwrap();
+    let err = run.iterate().unwrap_err().to_string();
+    assert!(
+        err.contains("iteration 2, rollout episode 0, step 0") && err.contains("logit 2 is NaN"),
+        "{err}"
+    );
+    assert_eq!(run.labelled().len() as u64, first.total_queries);
 }

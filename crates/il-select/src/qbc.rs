@@ -1,8 +1,8 @@
 //! Query-by-committee over a categorical committee (thesis section 3.1.2, eqs. 3.1-3.2).
 
 use crate::config::QbcMeasure;
-use crate::rank::{Utility, select_top};
-use il_core::{Committee, Learner, Observation, Pool, SeededRng, SelectError, Selection, Selector};
+use crate::rank::{Utility, committee_for, select_top};
+use il_core::{Committee, Learner, Pool, SeededRng, SelectError, Selection, Selector};
 
 /// Shannon entropy in the given log base of a distribution, with `0 log 0 = 0`.
 fn entropy(p: impl Iterator<Item = f64>, ln_base: f64) -> f64 {
@@ -88,8 +88,7 @@ impl Utility for Qbc {
         learner: &mut dyn Learner,
         rng: &mut SeededRng,
     ) -> Result<Vec<f64>, SelectError> {
-        let obs: Vec<&Observation> = states.iter().map(|&i| &pool.entries()[i].obs).collect();
-        let committee = learner.committee(&obs, rng)?;
+        let committee = committee_for(pool, states, learner, rng)?;
         let Committee::Categorical(c) = &committee else {
             return Err(SelectError::WrongCommittee {
                 selector: self.utility_name(),
@@ -97,13 +96,6 @@ impl Utility for Qbc {
                 got: committee.kind(),
             });
         };
-        if c.states() != states.len() {
-            return Err(SelectError::Other(format!(
-                "committee predicted {} states, asked for {}",
-                c.states(),
-                states.len()
-            )));
-        }
         let f = match self.measure {
             QbcMeasure::JensenShannon => jensen_shannon,
             QbcMeasure::KlToConsensus => kl_to_consensus,

@@ -1,6 +1,6 @@
 //! Shared by the utility-based selectors: the `Utility` trait and top-B ranking.
 
-use il_core::{Learner, Pick, Pool, SeededRng, SelectError, Selection};
+use il_core::{Committee, Learner, Observation, Pick, Pool, SeededRng, SelectError, Selection};
 
 /// A utility over pool states: how much labelling each one is expected to help.
 ///
@@ -35,6 +35,25 @@ impl<U: Utility + ?Sized> Utility for Box<U> {
     ) -> Result<Vec<f64>, SelectError> {
         (**self).utilities(pool, states, learner, rng)
     }
+}
+
+/// The learner's committee predictions for pool states `states`, checked to cover all of them.
+pub fn committee_for(
+    pool: &Pool,
+    states: &[usize],
+    learner: &mut dyn Learner,
+    rng: &mut SeededRng,
+) -> Result<Committee, SelectError> {
+    let obs: Vec<&Observation> = states.iter().map(|&i| &pool.entries()[i].obs).collect();
+    let committee = learner.committee(&obs, rng)?;
+    if committee.states() != states.len() {
+        return Err(SelectError::Other(format!(
+            "the learner's committee predicted {} states, {} were asked for",
+            committee.states(),
+            states.len()
+        )));
+    }
+    Ok(committee)
 }
 
 /// The `budget` states of highest utility among the learner-driven states of `pool`, best first;

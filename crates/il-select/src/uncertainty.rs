@@ -2,8 +2,8 @@
 //! (thesis section 3.1.3).
 
 use crate::config::VarianceRule;
-use crate::rank::{Utility, select_top};
-use il_core::{Committee, Learner, Observation, Pool, SeededRng, SelectError, Selection, Selector};
+use crate::rank::{Utility, committee_for, select_top};
+use il_core::{Committee, Learner, Pool, SeededRng, SelectError, Selection, Selector};
 
 /// Per-dimension variance (population, over members) of a `members x dims` block of means.
 pub fn mean_variances(means: &[f32], members: usize, dims: usize) -> Vec<f64> {
@@ -49,8 +49,7 @@ impl Utility for Uncertainty {
         learner: &mut dyn Learner,
         rng: &mut SeededRng,
     ) -> Result<Vec<f64>, SelectError> {
-        let obs: Vec<&Observation> = states.iter().map(|&i| &pool.entries()[i].obs).collect();
-        let committee = learner.committee(&obs, rng)?;
+        let committee = committee_for(pool, states, learner, rng)?;
         let Committee::Gaussian(g) = &committee else {
             return Err(SelectError::WrongCommittee {
                 selector: self.utility_name(),
@@ -58,13 +57,6 @@ impl Utility for Uncertainty {
                 got: committee.kind(),
             });
         };
-        if g.states() != states.len() {
-            return Err(SelectError::Other(format!(
-                "committee predicted {} states, asked for {}",
-                g.states(),
-                states.len()
-            )));
-        }
         Ok((0..g.states())
             .map(|s| {
                 let var = mean_variances(g.means(s), g.members(), g.dims());
