@@ -1,0 +1,490 @@
+//! Learner configuration: an unchecked serde config, checked once into [`NetParams`] (linfa's ParamGuard).
+
+use il_core::ConfigError;
+use serde::{Deserialize, Serialize};
+
+/// The trunk that turns an observation into features for the heads.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum TrunkConfig {
+    /// Dense ReLU layers of the given widths over the flattened observation.
+    Mlp {
+        /// Widths of the hidden layers, input side first.
+        hidden: Vec<usize>,
+    },
+    /// The Nature-DQN convolutions (32 8x8 stride 4, 64 4x4 stride 2, 64 3x3 stride 1, ReLU) over a
+    /// `[channels, height, width]` observation, then dense ReLU layers of the given widths.
+    NatureCnn {
+        /// Widths of the dense layers after the convolutions.
+        hidden: Vec<usize>,
+    },
+}
+
+/// The loss of a Gaussian head.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GaussianLoss {
+    /// Eq. 3.3: `exp(-log_var) * (a* - mean)^2 + log_var`, summed over action dims, averaged over
+    /// the batch. The head has a log-variance output.
+    Heteroscedastic,
+    /// Mean squared error, summed over action dims, averaged over the batch. No log-variance output.
+    Mse,
+}
+
+/// What the net predicts.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum HeadConfig {
+    /// A softmax over `classes` discrete actions, trained with cross-entropy.
+    Categorical {
+        /// Number of discrete actions.
+        classes: usize,
+    },
+    /// Continuous actions: mean `max_action * tanh(.)` per dimension, and a log-variance output
+    /// with the heteroscedastic loss.
+    Gaussian {
+        /// Bound of each action dimension (the mean lies in `[-max, max]`); its length is the
+        /// action dimension.
+        max_action: Vec<f32>,
+        /// The training loss.
+        loss: GaussianLoss,
+    },
+}
+
+/// Dropout of the dense layers, which is also what makes the committee.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum DropoutConfig {
+    /// No dropout: every committee member is the same net.
+    None,
+    /// Plain (MC) dropout at a fixed rate after every hidden dense layer, in training and in
+    /// committee passes (inverted: kept units scaled by `1 / (1 - rate)`).
+    Mc {
+        /// Probability of dropping a unit, in `[0, 1)`.
+        rate: f32,
+    },
+    /// Concrete dropout (Gal, Hron & Kendall 2017) on the input of every dense layer, both heads
+    /// included, each with its own learnable rate.
+    Concrete {
+        /// Rate every layer starts from, in `(0, 1)`.
+        init_rate: f32,
+        /// Temperature of the relaxed Bernoulli mask.
+        temperature: f32,
+        /// Prior length scale `l`; the weight regulariser is `l^2 / N`.
+        length_scale: f32,
+    },
+}
+
+impl Default for DropoutConfig {
+    /// MC dropout at 0.05, as the original code.
+    fn default() -> Self {
+        DropoutConfig::Mc { rate: 0.05 }
+    }
+}
+
+impl DropoutConfig {
+    /// Concrete dropout with the original's constants: rates start at 0.1, temperature 0.1,
+    /// length scale 5e-7.
+    pub fn concrete() -> Self {
+        DropoutConfig::Concrete {
+            init_rate: 0.1,
+            temperature: 0.1,
+            length_scale: 5e-7,
+        }
+    }
+}
+
+/// Training of one update.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    /// Passes over the whole labelled set per update.
+    pub epochs: usize,
+    /// Minibatch size (the last minibatch of an epoch may be smaller).
+    pub batch_size: usize,
+    /// Adam's learning rate.
+    pub learning_rate: f64,
+    /// L2 regularisation: `l2 * sum W^2` over the weights (not biases) is added to the loss.
+    pub l2: f32,
+    /// Each parameter tensor's gradient is clipped to this L2 norm; `None` for no clipping.
+    pub grad_clip_norm: Option<f32>,
+    /// The cheaper mode: stop an update after this many gradient steps. `None` trains all epochs.
+    pub max_steps: Option<usize>,
+}
+
+impl Default for TrainConfig {
+    /// The original's training: 10 epochs of minibatches of 32, Adam 1e-3, no L2, clipping at 10.
+    fn default() -> Self {
+        TrainConfig {
+            epochs: 10,
+            batch_size: 32,
+            learning_rate: 1e-3,
+            l2: 0.0,
+            grad_clip_norm: Some(10.0),
+            max_steps: None,
+        }
+    }
+}
+
+/// burn's CPU backend the learner runs on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Backend {
+    /// burn-flex, pure Rust.
+    Flex,
+    /// burn-ndarray (deprecated upstream, named by the design card).
+    NdArray,
+}
+
+impl Default for Backend {
+    /// flex, unless the `ndarray` feature is on and `flex` is not.
+    fn default() -> Self {
+        if cfg!(feature = "ndarray") && !cfg!(feature = "flex") {
+            Backend::NdArray
+        } else {
+            Backend::Flex
+        }
+    }
+}
+
+/// The unchecked configuration of a [`NetLearner`](crate::NetLearner). Call [`check`](Self::check)
+/// (or pass it to [`NetLearner::new`](crate::NetLearner::new), which does).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NetConfig {
+    /// Shape of the observations: `[n]` for an MLP (any shape is flattened), `[channels, height,
+    /// width]` for the CNN.
+    pub obs_shape: Vec<usize>,
+    /// The trunk.
+    pub trunk: TrunkConfig,
+    /// The head.
+    pub head: HeadConfig,
+    /// Dropout (and so the committee).
+    #[serde(default)]
+    pub dropout: DropoutConfig,
+    /// Training of each update.
+    #[serde(default)]
+    pub training: TrainConfig,
+    /// Stochastic passes per state in a committee prediction.
+    #[serde(default = "default_committee_passes")]
+    pub committee_passes: usize,
+    /// Passes averaged for the greedy action: 0 acts from the deterministic net (dropout off);
+    /// T > 0 acts from the mean of T dropout passes, as the original does for a learner used with
+    /// a committee.
+    #[serde(default)]
+    pub act_passes: usize,
+    /// The CPU backend.
+    #[serde(default)]
+    pub backend: Backend,
+}
+
+fn default_committee_passes() -> usize {
+    32
+}
+
+impl NetConfig {
+    /// A categorical MLP for `obs_dim` inputs and `classes` discrete actions, with the original's
+    /// training and MC dropout at 0.05.
+    pub fn categorical(obs_dim: usize, classes: usize, hidden: Vec<usize>) -> Self {
+        NetConfig {
+            obs_shape: vec![obs_dim],
+            trunk: TrunkConfig::Mlp { hidden },
+            head: HeadConfig::Categorical { classes },
+            dropout: DropoutConfig::default(),
+            training: TrainConfig::default(),
+            committee_passes: default_committee_passes(),
+            act_passes: 0,
+            backend: Backend::default(),
+        }
+    }
+
+    /// A Gaussian MLP for `obs_dim` inputs and actions bounded by `max_action`, with the
+    /// heteroscedastic loss and concrete dropout (the original's Fetch learner with concrete
+    /// dropout: clipping at 50, L2 1e-5).
+    pub fn gaussian(obs_dim: usize, max_action: Vec<f32>, hidden: Vec<usize>) -> Self {
+        NetConfig {
+            obs_shape: vec![obs_dim],
+            trunk: TrunkConfig::Mlp { hidden },
+            head: HeadConfig::Gaussian {
+                max_action,
+                loss: GaussianLoss::Heteroscedastic,
+            },
+            dropout: DropoutConfig::concrete(),
+            training: TrainConfig {
+                l2: 1e-5,
+                grad_clip_norm: Some(50.0),
+                ..TrainConfig::default()
+            },
+            committee_passes: default_committee_passes(),
+            act_passes: 0,
+            backend: Backend::default(),
+        }
+    }
+
+    /// The LunarLander learner: 8-16-16-16-4, softmax, MC dropout 0.05, L2 1e-4, clipping at 10.
+    pub fn lunar_lander() -> Self {
+        let mut c = NetConfig::categorical(8, 4, vec![16, 16, 16]);
+        c.training.l2 = 1e-4;
+        c
+    }
+
+    /// The Fetch learner on `obs_dim` inputs (observation and goal): 3 x 256, 4 actions in
+    /// `[-1, 1]`. With `concrete`, the heteroscedastic head with concrete dropout (clipping 50);
+    /// without, plain MSE with MC dropout 0.05 (clipping 0.5). L2 1e-5 in both.
+    pub fn fetch(obs_dim: usize, concrete: bool) -> Self {
+        let mut c = NetConfig::gaussian(obs_dim, vec![1.0; 4], vec![256, 256, 256]);
+        if !concrete {
+            c.head = HeadConfig::Gaussian {
+                max_action: vec![1.0; 4],
+                loss: GaussianLoss::Mse,
+            };
+            c.dropout = DropoutConfig::default();
+            c.training.grad_clip_norm = Some(0.5);
+        }
+        c
+    }
+
+    /// The Space Invaders learner: Nature-DQN convolutions over 4 stacked 84x84 frames, 3 x 256,
+    /// softmax over 6 actions.
+    pub fn invaders() -> Self {
+        let mut c = NetConfig::categorical(0, 6, vec![]);
+        c.obs_shape = vec![4, 84, 84];
+        c.trunk = TrunkConfig::NatureCnn {
+            hidden: vec![256, 256, 256],
+        };
+        c
+    }
+
+    /// Checks every field once, returning the first invalid one with its value.
+    pub fn check(self) -> Result<NetParams, ConfigError> {
+        let err = |field: &str, value: &dyn std::fmt::Display, reason: &str| ConfigError::new(field, value, reason);
+        let shape = &self.obs_shape;
+        if shape.is_empty() || shape.contains(&0) {
+            return Err(err(
+                "obs_shape",
+                &format!("{shape:?}"),
+                "needs at least one dimension, all positive",
+            ));
+        }
+        let (hidden, field) = match &self.trunk {
+            TrunkConfig::Mlp { hidden } => (hidden, "trunk.hidden"),
+            TrunkConfig::NatureCnn { hidden } => {
+                if shape.len() != 3 {
+                    return Err(err(
+                        "obs_shape",
+                        &format!("{shape:?}"),
+                        "the CNN trunk takes [channels, height, width]",
+                    ));
+                }
+                if cnn_out_side(shape[1]).is_none() || cnn_out_side(shape[2]).is_none() {
+                    return Err(err(
+                        "obs_shape",
+                        &format!("{shape:?}"),
+                        "frames must be at least 36x36 for the Nature-DQN convolutions",
+                    ));
+                }
+                (hidden, "trunk.hidden")
+            }
+        };
+        if hidden.is_empty() || hidden.contains(&0) {
+            return Err(err(
+                field,
+                &format!("{hidden:?}"),
+                "needs at least one hidden layer, all widths positive",
+            ));
+        }
+        match &self.head {
+            HeadConfig::Categorical { classes } if *classes < 2 => {
+                return Err(err("head.classes", classes, "needs at least 2 classes"));
+            }
+            HeadConfig::Gaussian { max_action, .. } => {
+                if max_action.is_empty() || max_action.iter().any(|m| !m.is_finite() || *m <= 0.0) {
+                    return Err(err(
+                        "head.max_action",
+                        &format!("{max_action:?}"),
+                        "needs at least one dimension, each bound finite and positive",
+                    ));
+                }
+            }
+            HeadConfig::Categorical { .. } => {}
+        }
+        match self.dropout {
+            DropoutConfig::None => {}
+            DropoutConfig::Mc { rate } => {
+                if !(0.0..1.0).contains(&rate) {
+                    return Err(err("dropout.rate", &rate, "must lie in [0, 1)"));
+                }
+            }
+            DropoutConfig::Concrete {
+                init_rate,
+                temperature,
+                length_scale,
+            } => {
+                if !(init_rate > 0.0 && init_rate < 1.0) {
+                    return Err(err("dropout.init_rate", &init_rate, "must lie in (0, 1)"));
+                }
+                if !(temperature.is_finite() && temperature > 0.0) {
+                    return Err(err("dropout.temperature", &temperature, "must be finite and positive"));
+                }
+                if !(length_scale.is_finite() && length_scale >= 0.0) {
+                    return Err(err(
+                        "dropout.length_scale",
+                        &length_scale,
+                        "must be finite and non-negative",
+                    ));
+                }
+            }
+        }
+        let t = &self.training;
+        if t.epochs == 0 {
+            return Err(err("training.epochs", &t.epochs, "must be at least 1"));
+        }
+        if t.batch_size == 0 {
+            return Err(err("training.batch_size", &t.batch_size, "must be at least 1"));
+        }
+        if !(t.learning_rate.is_finite() && t.learning_rate > 0.0) {
+            return Err(err(
+                "training.learning_rate",
+                &t.learning_rate,
+                "must be finite and positive",
+            ));
+        }
+        if !(t.l2.is_finite() && t.l2 >= 0.0) {
+            return Err(err("training.l2", &t.l2, "must be finite and non-negative"));
+        }
+        if let Some(c) = t.grad_clip_norm
+            && !(c.is_finite() && c > 0.0)
+        {
+            return Err(err("training.grad_clip_norm", &c, "must be finite and positive"));
+        }
+        if t.max_steps == Some(0) {
+            return Err(err(
+                "training.max_steps",
+                &0,
+                "must be at least 1 (or absent for full epochs)",
+            ));
+        }
+        if self.committee_passes == 0 {
+            return Err(err("committee_passes", &0, "must be at least 1"));
+        }
+        Ok(NetParams(self))
+    }
+}
+
+/// Side of a square frame after the three Nature-DQN convolutions, if it is large enough.
+pub(crate) fn cnn_out_side(side: usize) -> Option<usize> {
+    let a = side.checked_sub(8)? / 4 + 1;
+    let b = a.checked_sub(4)? / 2 + 1;
+    let c = b.checked_sub(3)? + 1;
+    Some(c)
+}
+
+/// A checked [`NetConfig`]: every field is valid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NetParams(NetConfig);
+
+impl NetParams {
+    /// The configuration.
+    pub fn config(&self) -> &NetConfig {
+        &self.0
+    }
+
+    /// Values in one observation.
+    pub fn obs_len(&self) -> usize {
+        self.0.obs_shape.iter().product()
+    }
+
+    /// Number of outputs of the (mean or logit) head: classes or action dimensions.
+    pub fn out_dim(&self) -> usize {
+        match &self.0.head {
+            HeadConfig::Categorical { classes } => *classes,
+            HeadConfig::Gaussian { max_action, .. } => max_action.len(),
+        }
+    }
+
+    /// Whether the head has a log-variance output.
+    pub fn heteroscedastic(&self) -> bool {
+        matches!(
+            self.0.head,
+            HeadConfig::Gaussian {
+                loss: GaussianLoss::Heteroscedastic,
+                ..
+            }
+        )
+    }
+
+    /// The hidden widths of the dense trunk.
+    pub fn hidden(&self) -> &[usize] {
+        match &self.0.trunk {
+            TrunkConfig::Mlp { hidden } | TrunkConfig::NatureCnn { hidden } => hidden,
+        }
+    }
+}
+
+impl TryFrom<NetConfig> for NetParams {
+    type Error = ConfigError;
+    fn try_from(c: NetConfig) -> Result<Self, ConfigError> {
+        c.check()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn check(config: NetConfig, field: &str, value: &str) {
+        let e = config.check().unwrap_err();
+        assert_eq!((e.field.as_str(), e.value.as_str()), (field, value), "{e}");
+    }
+
+    #[test]
+    fn presets_are_valid() {
+        for c in [
+            NetConfig::lunar_lander(),
+            NetConfig::fetch(28, true),
+            NetConfig::fetch(28, false),
+            NetConfig::invaders(),
+        ] {
+            c.check().unwrap();
+        }
+        assert_eq!(cnn_out_side(84), Some(7));
+    }
+
+    #[test]
+    fn bad_fields_are_named_with_their_values() {
+        let mut c = NetConfig::lunar_lander();
+        c.dropout = DropoutConfig::Mc { rate: 1.0 };
+        check(c, "dropout.rate", "1");
+        let mut c = NetConfig::lunar_lander();
+        c.training.batch_size = 0;
+        check(c, "training.batch_size", "0");
+        let mut c = NetConfig::fetch(28, true);
+        c.head = HeadConfig::Gaussian {
+            max_action: vec![1.0, f32::NAN],
+            loss: GaussianLoss::Mse,
+        };
+        check(c, "head.max_action", "[1.0, NaN]");
+        let mut c = NetConfig::invaders();
+        c.obs_shape = vec![4, 20, 84];
+        check(c, "obs_shape", "[4, 20, 84]");
+        check(NetConfig::categorical(8, 1, vec![16]), "head.classes", "1");
+        check(NetConfig::categorical(8, 4, vec![16, 0]), "trunk.hidden", "[16, 0]");
+    }
+
+    #[test]
+    fn json_round_trip_and_unknown_fields() {
+        let c = NetConfig::fetch(28, true);
+        let json = serde_json::to_string(&c).unwrap();
+        assert_eq!(serde_json::from_str::<NetConfig>(&json).unwrap(), c);
+        let minimal =
+            r#"{"obs_shape":[8],"trunk":{"kind":"mlp","hidden":[16]},"head":{"kind":"categorical","classes":4}}"#;
+        let c: NetConfig = serde_json::from_str(minimal).unwrap();
+        assert_eq!(c.dropout, DropoutConfig::Mc { rate: 0.05 });
+        assert_eq!(c.committee_passes, 32);
+        assert_eq!(c.training, TrainConfig::default());
+        let typo = minimal.replace("\"classes\"", "\"clases\"");
+        assert!(serde_json::from_str::<NetConfig>(&typo).is_err());
+        let typo = minimal.replace("\"obs_shape\"", "\"obs_shap\"");
+        assert!(serde_json::from_str::<NetConfig>(&typo).is_err());
+    }
+}

@@ -1,0 +1,526 @@
+//! [`NetLearner`]: training, greedy actions and committee predictions of a burn net, and the il-core
+//! `Policy` and `Learner` impls.
+
+use burn::grad_clipping::GradientClippingConfig;
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::tensor::activation::{log_softmax, softmax};
+use burn::tensor::{Device, Tensor, TensorData};
+use il_core::{
+    Action, CategoricalCommittee, Committee, GaussianCommittee, LabelledSet, Learner, LearnerError, Observation,
+    Policy, SeededRng, UpdateStats,
+};
+use rand::seq::SliceRandom;
+use rand::{RngExt, SeedableRng};
+
+use crate::config::{Backend, DropoutConfig, HeadConfig, NetConfig, NetParams};
+use crate::error::NetsError;
+use crate::net::{Net, Noise, Site, gaussian_mean};
+
+/// Most rows (states x passes) one committee forward takes; larger requests are split.
+const MAX_COMMITTEE_ROWS: usize = 8192;
+
+/// The drop rate of one dense layer's input, as a user inspects it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DropRate {
+    /// `trunk.0`, `trunk.1`, ..., `head`, `log_var`.
+    pub layer: String,
+    /// Probability of dropping a unit of the layer's input.
+    pub rate: f32,
+}
+
+/// Deterministic predictions (dropout off) for a batch of states.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Predictions {
+    /// Number of states.
+    pub states: usize,
+    /// Classes (categorical) or action dimensions (Gaussian).
+    pub dims: usize,
+    /// Class probabilities or action means, `[state][dim]`.
+    pub values: Vec<f32>,
+    /// Log-variances `[state][dim]` of a heteroscedastic head.
+    pub log_vars: Option<Vec<f32>>,
+}
+
+/// A learner on a burn net: an MLP or Nature-DQN trunk, a categorical or Gaussian head, MC or
+/// concrete dropout. Every random number (init, shuffles, masks) comes from seeded ChaCha8 streams,
+/// so the same seed, config and calls give the same weights and predictions bit for bit.
+pub struct NetLearner {
+    pub(crate) params: NetParams,
+    pub(crate) seed: u64,
+    device: Device,
+    valid_device: Device,
+    /// The net on the autodiff device, trained in place.
+    pub(crate) model: Net,
+    /// A copy of `model` without autodiff, for predictions; refreshed after every update.
+    valid: Net,
+    pub(crate) optim: ModuleOptimizer,
+    /// `[1, dims]` action bounds on the autodiff and plain devices.
+    max_action: Option<(Tensor<2>, Tensor<2>)>,
+    /// Greedy actions taken with dropout passes: the seed of the next one's stream.
+    pub(crate) act_calls: u64,
+    /// Updates done so far.
+    pub(crate) updates: u64,
+}
+
+impl std::fmt::Debug for NetLearner {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("NetLearner")
+            .field("config", self.params.config())
+            .field("seed", &self.seed)
+            .field("updates", &self.updates)
+            .finish_non_exhaustive()
+    }
+}
+
+/// SplitMix64's finaliser, to derive the act passes' seeds.
+fn mix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+fn plain_device(backend: Backend) -> Device {
+    match backend {
+        Backend::Flex => Device::flex(),
+        #[allow(deprecated)] // burn-ndarray is deprecated upstream; the design card still names it.
+        Backend::NdArray => Device::ndarray(),
+    }
+}
+
+fn tensor2(values: Vec<f32>, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
+    Tensor::from_data(TensorData::new(values, [rows, cols]), device)
+}
+
+fn to_vec<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().try_to_vec::<f32>().expect("f32 tensor")
+}
+
+impl NetLearner {
+    /// A learner for `config`, its weights drawn from a ChaCha8 stream seeded by `seed`.
+    pub fn new(config: NetConfig, seed: u64) -> Result<Self, NetsError> {
+        Ok(Self::from_params(config.check()?, seed))
+    }
+
+    /// A learner for checked parameters.
+    pub fn from_params(params: NetParams, seed: u64) -> Self {
+        let config = params.config();
+        let valid_device = plain_device(config.backend);
+        let device = valid_device.clone().autodiff();
+        let mut init_rng = SeededRng::seed_from_u64(seed);
+        let model = Net::new(&params, &mut init_rng, &device);
+        let valid = model.valid();
+        let t = &config.training;
+        let optim = AdamConfig::new()
+            .with_epsilon(1e-8)
+            .with_grad_clipping(t.grad_clip_norm.map(GradientClippingConfig::Norm))
+            .init();
+        let max_action = match &config.head {
+            HeadConfig::Gaussian { max_action, .. } => {
+                let n = max_action.len();
+                Some((
+                    tensor2(max_action.clone(), 1, n, &device),
+                    tensor2(max_action.clone(), 1, n, &valid_device),
+                ))
+            }
+            HeadConfig::Categorical { .. } => None,
+        };
+        NetLearner {
+            params,
+            seed,
+            device,
+            valid_device,
+            model,
+            valid,
+            optim,
+            max_action,
+            act_calls: 0,
+            updates: 0,
+        }
+    }
+
+    /// The checked parameters.
+    pub fn params(&self) -> &NetParams {
+        &self.params
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &NetConfig {
+        self.params.config()
+    }
+
+    /// The seed the weights were drawn from.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// Updates done so far.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    /// The drop rate of every dense layer's input that has dropout: the learned rates with
+    /// concrete dropout, the fixed rate of the hidden layers with MC dropout, none without.
+    pub fn drop_rates(&self) -> Vec<DropRate> {
+        let n = self.model.trunk.len();
+        let name = |i: usize| match i {
+            i if i < n => format!("trunk.{i}"),
+            i if i == n => "head".to_string(),
+            _ => "log_var".to_string(),
+        };
+        match self.config().dropout {
+            DropoutConfig::None => Vec::new(),
+            DropoutConfig::Mc { rate } => (1..=n).map(|i| DropRate { layer: name(i), rate }).collect(),
+            DropoutConfig::Concrete { .. } => self
+                .valid
+                .dense()
+                .enumerate()
+                .filter_map(|(i, d)| d.rate().map(|rate| DropRate { layer: name(i), rate }))
+                .collect(),
+        }
+    }
+
+    /// Copies the observations into one row-major buffer, checking shape and finiteness.
+    fn gather(&self, states: impl ExactSizeIterator<Item = (usize, Observation)>) -> Result<Vec<f32>, NetsError> {
+        let config = self.config();
+        let d = self.params.obs_len();
+        let mlp = self.model.convs.is_empty();
+        let mut buf = vec![0.0f32; states.len() * d];
+        for (row, (index, obs)) in states.enumerate() {
+            let fits = if mlp {
+                obs.len() == d
+            } else {
+                obs.shape() == config.obs_shape.as_slice()
+            };
+            if !fits {
+                return Err(NetsError::ObservationShape {
+                    index,
+                    expected: config.obs_shape.clone(),
+                    got: obs.shape().to_vec(),
+                });
+            }
+            let out = &mut buf[row * d..(row + 1) * d];
+            obs.write_to(out);
+            if let Some(position) = out.iter().position(|x| !x.is_finite()) {
+                return Err(NetsError::ObservationNotFinite {
+                    index,
+                    position,
+                    value: out[position],
+                });
+            }
+        }
+        Ok(buf)
+    }
+
+    fn gather_refs(&self, states: &[&Observation]) -> Result<Vec<f32>, NetsError> {
+        self.gather(states.iter().map(|o| (*o).clone()).enumerate())
+    }
+
+    /// The dropout sites of one pass over `rows` rows, drawn from `rng`.
+    fn sample_noise(&self, rows: usize, rng: &mut SeededRng, device: &Device) -> Noise {
+        let dense: Vec<usize> = self.model.dense().map(|d| d.input_dim()).collect();
+        let n = self.model.trunk.len();
+        match self.config().dropout {
+            DropoutConfig::None => Noise::default(),
+            DropoutConfig::Mc { rate: 0.0 } => Noise::default(),
+            DropoutConfig::Mc { rate } => {
+                let scale = 1.0 / (1.0 - rate);
+                let mut mask = |width: usize| {
+                    let m: Vec<f32> = (0..rows * width)
+                        .map(|_| if rng.random::<f32>() < rate { 0.0 } else { scale })
+                        .collect();
+                    Site::Mask(tensor2(m, rows, width, device))
+                };
+                // After every hidden layer: the inputs of trunk layers 1.. and of the heads, which
+                // share one mask (it is one dropout layer on the last hidden layer).
+                let mut sites: Vec<Option<Site>> = vec![None];
+                for &w in &dense[1..=n] {
+                    sites.push(Some(mask(w)));
+                }
+                if self.model.log_var.is_some() {
+                    sites.push(sites[n].clone());
+                }
+                Noise {
+                    sites,
+                    temperature: 1.0,
+                }
+            }
+            DropoutConfig::Concrete { temperature, .. } => {
+                let sites = dense
+                    .iter()
+                    .map(|&w| {
+                        let v: Vec<f32> = (0..rows * w)
+                            .map(|_| {
+                                let u = rng.random::<f32>().clamp(1e-7, 1.0 - 1e-7);
+                                u.ln() - (1.0 - u).ln()
+                            })
+                            .collect();
+                        Some(Site::Concrete(tensor2(v, rows, w, device)))
+                    })
+                    .collect();
+                Noise { sites, temperature }
+            }
+        }
+    }
+
+    /// Checks the labels and lays them out as training targets: one-hot rows or action values.
+    fn targets(&self, data: &LabelledSet) -> Result<Vec<f32>, NetsError> {
+        let dims = self.params.out_dim();
+        let mut out = vec![0.0f32; data.len() * dims];
+        for (i, action) in data.actions().iter().enumerate() {
+            let row = &mut out[i * dims..(i + 1) * dims];
+            match (&self.config().head, action) {
+                (HeadConfig::Categorical { classes }, Action::Discrete(a)) if a < classes => row[*a] = 1.0,
+                (HeadConfig::Gaussian { .. }, Action::Continuous(v))
+                    if v.len() == dims && v.iter().all(|x| x.is_finite()) =>
+                {
+                    row.copy_from_slice(v)
+                }
+                (head, got) => {
+                    let expected = match head {
+                        HeadConfig::Categorical { classes } => format!("a discrete action below {classes}"),
+                        HeadConfig::Gaussian { .. } => format!("{dims} finite continuous values"),
+                    };
+                    return Err(NetsError::Label {
+                        index: i,
+                        expected,
+                        got: format!("{got:?}"),
+                    });
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// The minibatch loss: data term, L2 and the concrete-dropout regulariser (N = `n_total`).
+    fn loss(&self, model: &Net, x: Tensor<2>, y: Tensor<2>, noise: &Noise, n_total: usize) -> Tensor<1> {
+        let rows = x.dims()[0] as f32;
+        let feats = model.features(x, &self.config().obs_shape);
+        let out = model.forward_dense(feats, noise);
+        let data = match (&self.max_action, out.log_var) {
+            (None, _) => (log_softmax(out.out, 1) * y).sum().neg(),
+            (Some((max_a, _)), log_var) => {
+                let err2 = (y - gaussian_mean(out.out, max_a)).square();
+                match log_var {
+                    Some(lv) => (err2 * lv.clone().neg().exp() + lv).sum(),
+                    None => err2.sum(),
+                }
+            }
+        };
+        let mut loss = data.div_scalar(rows);
+        let t = &self.config().training;
+        if t.l2 > 0.0 {
+            loss = loss + model.weights_squared().mul_scalar(t.l2);
+        }
+        if let DropoutConfig::Concrete { length_scale, .. } = self.config().dropout {
+            let n = n_total as f32;
+            if let Some(reg) = model.concrete_regulariser(length_scale * length_scale / n, 2.0 / n) {
+                loss = loss + reg;
+            }
+        }
+        loss
+    }
+
+    /// One update: warm-started epochs of shuffled minibatches over the whole labelled set.
+    pub fn train(&mut self, data: &LabelledSet, rng: &mut SeededRng) -> Result<UpdateStats, NetsError> {
+        if data.is_empty() {
+            return Err(NetsError::EmptyData);
+        }
+        let n = data.len();
+        let x_all = self.gather(data.observations().iter().cloned().enumerate())?;
+        let y_all = self.targets(data)?;
+        let d = self.params.obs_len();
+        let dims = self.params.out_dim();
+        let t = self.config().training.clone();
+        let mut order: Vec<usize> = (0..n).collect();
+        let mut model = self.model.clone();
+        let mut steps = 0usize;
+        let mut epoch_loss: Option<Tensor<1>> = None;
+        let mut epoch_steps = 0usize;
+        'epochs: for _ in 0..t.epochs {
+            order.shuffle(rng);
+            epoch_loss = None;
+            epoch_steps = 0;
+            for batch in order.chunks(t.batch_size) {
+                if t.max_steps.is_some_and(|m| steps >= m) {
+                    break 'epochs;
+                }
+                let rows = batch.len();
+                let mut xb = Vec::with_capacity(rows * d);
+                let mut yb = Vec::with_capacity(rows * dims);
+                for &i in batch {
+                    xb.extend_from_slice(&x_all[i * d..(i + 1) * d]);
+                    yb.extend_from_slice(&y_all[i * dims..(i + 1) * dims]);
+                }
+                let x = tensor2(xb, rows, d, &self.device);
+                let y = tensor2(yb, rows, dims, &self.device);
+                let noise = self.sample_noise(rows, rng, &self.device);
+                let loss = self.loss(&model, x, y, &noise, n);
+                let detached = loss.clone().detach();
+                epoch_loss = Some(match epoch_loss {
+                    None => detached,
+                    Some(sum) => sum + detached,
+                });
+                let grads = GradientsParams::from_grads(loss.backward(), &model);
+                model = self.optim.step(t.learning_rate, model, grads);
+                steps += 1;
+                epoch_steps += 1;
+            }
+        }
+        self.model = model;
+        self.valid = self.model.valid();
+        self.updates += 1;
+        let loss = epoch_loss.map(|l| f64::from(to_vec(l)[0]) / epoch_steps as f64);
+        if let Some(l) = loss.filter(|l| !l.is_finite()) {
+            return Err(NetsError::NotFinite {
+                what: "training loss".into(),
+                value: l,
+            });
+        }
+        Ok(UpdateStats { loss, steps })
+    }
+
+    /// Deterministic predictions (dropout off) for `states`: class probabilities or action means
+    /// (and log-variances).
+    pub fn predict(&self, states: &[&Observation]) -> Result<Predictions, NetsError> {
+        let s = states.len();
+        let x = tensor2(self.gather_refs(states)?, s, self.params.obs_len(), &self.valid_device);
+        let out = self
+            .valid
+            .forward_dense(self.valid.features(x, &self.config().obs_shape), &Noise::default());
+        let values = match &self.max_action {
+            None => to_vec(softmax(out.out, 1)),
+            Some((_, max_a)) => to_vec(gaussian_mean(out.out, max_a)),
+        };
+        Ok(Predictions {
+            states: s,
+            dims: self.params.out_dim(),
+            values,
+            log_vars: out.log_var.map(to_vec),
+        })
+    }
+
+    /// `passes` stochastic passes for each state, batched: values (probabilities or means) and
+    /// log-variances, both `[state][pass][dim]`.
+    fn passes(
+        &self,
+        states: &[&Observation],
+        passes: usize,
+        rng: &mut SeededRng,
+    ) -> Result<(Vec<f32>, Option<Vec<f32>>), NetsError> {
+        if states.is_empty() {
+            return Err(NetsError::NoStates);
+        }
+        let d = self.params.obs_len();
+        let x_all = self.gather_refs(states)?;
+        let chunk = (MAX_COMMITTEE_ROWS / passes).max(1);
+        let mut values = Vec::with_capacity(states.len() * passes * self.params.out_dim());
+        let mut log_vars = self
+            .valid
+            .log_var
+            .as_ref()
+            .map(|_| Vec::with_capacity(values.capacity()));
+        for (c, xs) in x_all.chunks(chunk * d).enumerate() {
+            let rows = xs.len() / d;
+            let x = tensor2(xs.to_vec(), rows, d, &self.valid_device);
+            let feats = self.valid.features(x, &self.config().obs_shape);
+            let f = feats.dims()[1];
+            // Each state repeated `passes` times in a row: the output rows are [state][pass].
+            let stacked: Tensor<2> = feats
+                .unsqueeze_dim::<3>(1)
+                .repeat_dim(1, passes)
+                .reshape([rows * passes, f]);
+            let noise = self.sample_noise(rows * passes, rng, &self.valid_device);
+            let out = self.valid.forward_dense(stacked, &noise);
+            let v = match &self.max_action {
+                None => to_vec(softmax(out.out, 1)),
+                Some((_, max_a)) => to_vec(gaussian_mean(out.out, max_a)),
+            };
+            if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+                let state = c * chunk + i / (passes * self.params.out_dim());
+                return Err(NetsError::NotFinite {
+                    what: format!("committee output for state {state}"),
+                    value: f64::from(v[i]),
+                });
+            }
+            values.extend(v);
+            if let (Some(all), Some(lv)) = (log_vars.as_mut(), out.log_var) {
+                all.extend(to_vec(lv));
+            }
+        }
+        Ok((values, log_vars))
+    }
+
+    /// Committee predictions: `committee_passes` dropout passes per state in one batched forward,
+    /// masks drawn from `rng`.
+    pub fn predict_committee(&self, states: &[&Observation], rng: &mut SeededRng) -> Result<Committee, NetsError> {
+        let t = self.config().committee_passes;
+        let dims = self.params.out_dim();
+        let (values, log_vars) = self.passes(states, t, rng)?;
+        let committee = match self.max_action {
+            None => CategoricalCommittee::new(states.len(), t, dims, values).map(Committee::Categorical),
+            Some(_) => GaussianCommittee::new(states.len(), t, dims, values, log_vars).map(Committee::Gaussian),
+        };
+        committee.map_err(|e| NetsError::NotFinite {
+            what: e.to_string(),
+            value: f64::NAN,
+        })
+    }
+
+    /// The greedy action: from the deterministic net, or from the mean of `act_passes` dropout
+    /// passes (their masks from a stream derived from the seed and the number of such calls).
+    pub fn greedy(&mut self, obs: &Observation) -> Result<Action, NetsError> {
+        let passes = self.config().act_passes;
+        let mean = if passes == 0 || matches!(self.config().dropout, DropoutConfig::None) {
+            self.predict(&[obs])?.values
+        } else {
+            let mut rng = SeededRng::seed_from_u64(mix(self.seed ^ 0xAC7) ^ mix(self.act_calls));
+            self.act_calls += 1;
+            let (values, _) = self.passes(&[obs], passes, &mut rng)?;
+            let dims = self.params.out_dim();
+            let mut mean = vec![0.0f32; dims];
+            for row in values.chunks_exact(dims) {
+                for (m, v) in mean.iter_mut().zip(row) {
+                    *m += v / passes as f32;
+                }
+            }
+            mean
+        };
+        if let Some(i) = mean.iter().position(|x| !x.is_finite()) {
+            return Err(NetsError::NotFinite {
+                what: format!("greedy output {i}"),
+                value: f64::from(mean[i]),
+            });
+        }
+        Ok(match self.max_action {
+            None => {
+                let best = (1..mean.len()).fold(0, |b, i| if mean[i] > mean[b] { i } else { b });
+                Action::Discrete(best)
+            }
+            Some(_) => Action::Continuous(mean),
+        })
+    }
+
+    /// Replaces the nets after a load.
+    pub(crate) fn set_model(&mut self, model: Net) {
+        self.model = model;
+        self.valid = self.model.valid();
+    }
+}
+
+impl Policy for NetLearner {
+    fn act(&mut self, obs: &Observation) -> Result<Action, LearnerError> {
+        Ok(self.greedy(obs)?)
+    }
+}
+
+impl Learner for NetLearner {
+    fn update(&mut self, data: &LabelledSet, rng: &mut SeededRng) -> Result<UpdateStats, LearnerError> {
+        Ok(self.train(data, rng)?)
+    }
+
+    fn committee(&mut self, states: &[&Observation], rng: &mut SeededRng) -> Result<Committee, LearnerError> {
+        Ok(self.predict_committee(states, rng)?)
+    }
+}

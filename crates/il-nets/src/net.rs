@@ -1,0 +1,244 @@
+//! The burn module: dense and convolution layers with seeded init, dropout sites fed by our own
+//! masks, the forward pass and the regularisers.
+
+use burn::module::{Module, Param};
+use burn::tensor::activation::{relu, sigmoid, tanh};
+use burn::tensor::module::conv2d;
+use burn::tensor::ops::ConvOptions;
+use burn::tensor::{Device, Tensor, TensorData};
+use il_core::SeededRng;
+use rand::RngExt;
+
+use crate::config::{DropoutConfig, NetParams, TrunkConfig, cnn_out_side};
+
+/// A dense layer `x W + b`, with the logit of its own concrete-dropout rate when it has one.
+#[derive(Module, Debug)]
+pub(crate) struct Dense {
+    /// `[in, out]`.
+    pub weight: Param<Tensor<2>>,
+    /// `[1, out]`, broadcast over the rows.
+    pub bias: Param<Tensor<2>>,
+    /// `[1, 1]`: `logit(p)` of the concrete-dropout rate of this layer's input.
+    pub p_logit: Option<Param<Tensor<2>>>,
+}
+
+/// A convolution without padding.
+#[derive(Module, Debug)]
+pub(crate) struct Conv {
+    /// `[out_channels, in_channels, k, k]`.
+    pub weight: Param<Tensor<4>>,
+    /// `[out_channels]`.
+    pub bias: Param<Tensor<1>>,
+}
+
+/// Kernel, stride and output channels of the Nature-DQN convolutions.
+pub(crate) const NATURE_CONVS: [(usize, usize, usize); 3] = [(8, 4, 32), (4, 2, 64), (3, 1, 64)];
+
+/// The whole net: optional convolutions, the dense trunk, the head and an optional log-variance head.
+#[derive(Module, Debug)]
+pub(crate) struct Net {
+    pub convs: Vec<Conv>,
+    pub trunk: Vec<Dense>,
+    pub head: Dense,
+    pub log_var: Option<Dense>,
+}
+
+/// Glorot-uniform values (TensorFlow's default dense init) drawn from `rng`.
+fn glorot(rng: &mut SeededRng, fan_in: usize, fan_out: usize, n: usize) -> Vec<f32> {
+    let limit = (6.0 / (fan_in + fan_out) as f32).sqrt();
+    (0..n).map(|_| rng.random_range(-limit..limit)).collect()
+}
+
+fn logit(p: f32) -> f32 {
+    (p / (1.0 - p)).ln()
+}
+
+impl Dense {
+    fn new(rng: &mut SeededRng, input: usize, output: usize, p: Option<f32>, device: &Device) -> Self {
+        let w = glorot(rng, input, output, input * output);
+        Dense {
+            weight: Param::from_data(TensorData::new(w, [input, output]), device),
+            bias: Param::from_data(TensorData::new(vec![0.0f32; output], [1, output]), device),
+            p_logit: p.map(|p| Param::from_data(TensorData::new(vec![logit(p)], [1, 1]), device)),
+        }
+    }
+
+    pub fn input_dim(&self) -> usize {
+        self.weight.val().dims()[0]
+    }
+
+    /// `x W + b` after the dropout `site` (if any) is applied to `x`.
+    fn forward(&self, x: Tensor<2>, site: Option<&Site>, temperature: f32) -> Tensor<2> {
+        let x = match site {
+            None => x,
+            Some(Site::Mask(m)) => x * m.clone(),
+            Some(Site::Concrete(noise)) => {
+                let p_logit = self
+                    .p_logit
+                    .as_ref()
+                    .expect("concrete site on a layer without a rate")
+                    .val();
+                // The relaxed Bernoulli drop indicator: sigmoid((logit p + logit u) / t).
+                let drop = sigmoid((noise.clone() + p_logit.clone()).div_scalar(temperature));
+                let keep_scale = sigmoid(p_logit.neg()).recip();
+                x * drop.neg().add_scalar(1.0) * keep_scale
+            }
+        };
+        x.matmul(self.weight.val()) + self.bias.val()
+    }
+
+    /// The concrete-dropout rate, if this layer has one.
+    pub fn rate(&self) -> Option<f32> {
+        let logit = self.p_logit.as_ref()?.val().into_data().try_to_vec::<f32>().ok()?[0];
+        Some(1.0 / (1.0 + (-logit).exp()))
+    }
+}
+
+impl Conv {
+    fn new(rng: &mut SeededRng, input: usize, output: usize, k: usize, device: &Device) -> Self {
+        let w = glorot(rng, input * k * k, output * k * k, output * input * k * k);
+        Conv {
+            weight: Param::from_data(TensorData::new(w, [output, input, k, k]), device),
+            bias: Param::from_data(TensorData::new(vec![0.0f32; output], [output]), device),
+        }
+    }
+}
+
+/// What is applied to the input of one dense layer in a stochastic pass.
+#[derive(Clone, Debug)]
+pub(crate) enum Site {
+    /// A fixed multiplicative mask (0 or `1 / (1 - rate)`), `[rows, width]`.
+    Mask(Tensor<2>),
+    /// `log u - log(1 - u)` for uniform `u`, `[rows, width]`; the layer turns it into a relaxed
+    /// Bernoulli mask with its own rate.
+    Concrete(Tensor<2>),
+}
+
+/// The dropout sites of one forward pass: one per trunk layer, the head and the log-variance head.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Noise {
+    pub sites: Vec<Option<Site>>,
+    pub temperature: f32,
+}
+
+/// What a forward pass returns.
+pub(crate) struct Output {
+    /// Logits (categorical) or pre-tanh means (Gaussian), `[rows, out]`.
+    pub out: Tensor<2>,
+    /// Log-variances, `[rows, out]`, for a heteroscedastic head.
+    pub log_var: Option<Tensor<2>>,
+}
+
+impl Net {
+    /// A freshly initialised net for `params`, every weight drawn from `rng`.
+    pub fn new(params: &NetParams, rng: &mut SeededRng, device: &Device) -> Self {
+        let config = params.config();
+        let p0 = match config.dropout {
+            DropoutConfig::Concrete { init_rate, .. } => Some(init_rate),
+            _ => None,
+        };
+        let mut convs = Vec::new();
+        let mut width = params.obs_len();
+        if let TrunkConfig::NatureCnn { .. } = config.trunk {
+            let mut channels = config.obs_shape[0];
+            for &(k, _, out) in &NATURE_CONVS {
+                convs.push(Conv::new(rng, channels, out, k, device));
+                channels = out;
+            }
+            let h = cnn_out_side(config.obs_shape[1]).expect("checked");
+            let w = cnn_out_side(config.obs_shape[2]).expect("checked");
+            width = channels * h * w;
+        }
+        let mut trunk = Vec::new();
+        for &h in params.hidden() {
+            trunk.push(Dense::new(rng, width, h, p0, device));
+            width = h;
+        }
+        let head = Dense::new(rng, width, params.out_dim(), p0, device);
+        let log_var = params
+            .heteroscedastic()
+            .then(|| Dense::new(rng, width, params.out_dim(), p0, device));
+        Net {
+            convs,
+            trunk,
+            head,
+            log_var,
+        }
+    }
+
+    /// Every dense layer, in site order.
+    pub fn dense(&self) -> impl Iterator<Item = &Dense> {
+        self.trunk
+            .iter()
+            .chain(std::iter::once(&self.head))
+            .chain(self.log_var.iter())
+    }
+
+    /// The convolution features (or the input itself for an MLP), `[rows, features]`.
+    /// `x` is `[rows, obs_len]`; for the CNN it is reshaped to `[rows, channels, height, width]`.
+    pub fn features(&self, x: Tensor<2>, obs_shape: &[usize]) -> Tensor<2> {
+        if self.convs.is_empty() {
+            return x;
+        }
+        let rows = x.dims()[0];
+        let mut h: Tensor<4> = x.reshape([rows, obs_shape[0], obs_shape[1], obs_shape[2]]);
+        for (conv, &(_, stride, _)) in self.convs.iter().zip(NATURE_CONVS.iter()) {
+            let options = ConvOptions::new([stride, stride], [0, 0], [1, 1], 1);
+            h = relu(conv2d(h, conv.weight.val(), Some(conv.bias.val()), options));
+        }
+        h.flatten(1, 3)
+    }
+
+    /// The dense part of the forward pass from features, with the dropout sites of `noise`
+    /// (empty sites: the deterministic net).
+    pub fn forward_dense(&self, mut x: Tensor<2>, noise: &Noise) -> Output {
+        let site = |i: usize| noise.sites.get(i).and_then(Option::as_ref);
+        let t = noise.temperature;
+        for (i, layer) in self.trunk.iter().enumerate() {
+            x = relu(layer.forward(x, site(i), t));
+        }
+        let n = self.trunk.len();
+        let out = self.head.forward(x.clone(), site(n), t);
+        let log_var = self.log_var.as_ref().map(|l| l.forward(x, site(n + 1), t));
+        Output { out, log_var }
+    }
+
+    /// `sum W^2` over every weight (dense and convolution), not the biases.
+    pub fn weights_squared(&self) -> Tensor<1> {
+        let mut total = self.head.weight.val().square().sum();
+        for d in self.trunk.iter().chain(self.log_var.iter()) {
+            total = total + d.weight.val().square().sum();
+        }
+        for c in &self.convs {
+            total = total + c.weight.val().square().sum();
+        }
+        total
+    }
+
+    /// The concrete-dropout regulariser summed over the dense layers:
+    /// `w_reg * sum W^2 / (1 - p) + d_reg * K * (p log p + (1 - p) log(1 - p))`, `K` the layer's
+    /// input width.
+    pub fn concrete_regulariser(&self, w_reg: f32, d_reg: f32) -> Option<Tensor<1>> {
+        let mut total: Option<Tensor<1>> = None;
+        for d in self.dense() {
+            let Some(p_logit) = d.p_logit.as_ref().map(Param::val) else {
+                continue;
+            };
+            let p = sigmoid(p_logit.clone()).reshape([1]);
+            let q = sigmoid(p_logit.neg()).reshape([1]);
+            let weight_term = d.weight.val().square().sum().mul_scalar(w_reg) / q.clone();
+            let entropy = p.clone() * p.log() + q.clone() * q.log();
+            let term = weight_term + entropy.mul_scalar(d_reg * d.input_dim() as f32);
+            total = Some(match total {
+                None => term,
+                Some(t) => t + term,
+            });
+        }
+        total
+    }
+}
+
+/// The `[1, dims]` action bound, for `max * tanh(out)`.
+pub(crate) fn gaussian_mean(out: Tensor<2>, max_action: &Tensor<2>) -> Tensor<2> {
+    tanh(out) * max_action.clone()
+}

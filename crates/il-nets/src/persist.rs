@@ -1,0 +1,127 @@
+//! Saving and loading a learner (config, seed, counters, weights and Adam state) in one file.
+
+use std::path::Path;
+
+use burn::module::Module;
+use burn::store::ModuleRecord;
+use burn::tensor::Bytes;
+use serde::{Deserialize, Serialize};
+
+use crate::config::NetConfig;
+use crate::error::NetsError;
+use crate::learner::NetLearner;
+
+/// First bytes of a saved learner.
+const MAGIC: &[u8; 8] = b"QENETS01";
+
+/// What is saved besides the tensors.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Header {
+    config: NetConfig,
+    seed: u64,
+    act_calls: u64,
+    updates: u64,
+}
+
+fn section(out: &mut Vec<u8>, bytes: &[u8]) {
+    out.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
+    out.extend_from_slice(bytes);
+}
+
+fn take<'a>(input: &mut &'a [u8], path: &Path, what: &str) -> Result<&'a [u8], NetsError> {
+    let bad = |reason: String| NetsError::BadFile {
+        path: path.to_path_buf(),
+        reason,
+    };
+    if input.len() < 8 {
+        return Err(bad(format!("the file ends before the {what} section")));
+    }
+    let (len, rest) = input.split_at(8);
+    let len = u64::from_le_bytes(len.try_into().expect("8 bytes")) as usize;
+    if rest.len() < len {
+        return Err(bad(format!(
+            "the {what} section needs {len} bytes, {} are left",
+            rest.len()
+        )));
+    }
+    let (body, rest) = rest.split_at(len);
+    *input = rest;
+    Ok(body)
+}
+
+impl NetLearner {
+    /// Writes the learner to `path`: its config, seed and counters, the weights and the Adam
+    /// state, so that a loaded learner predicts and trains on exactly as this one would.
+    pub fn save(&self, path: impl AsRef<Path>) -> Result<(), NetsError> {
+        let path = path.as_ref();
+        let bad = |reason: String| NetsError::BadFile {
+            path: path.to_path_buf(),
+            reason,
+        };
+        let header = Header {
+            config: self.config().clone(),
+            seed: self.seed,
+            act_calls: self.act_calls,
+            updates: self.updates,
+        };
+        let header = serde_json::to_vec(&header).map_err(|e| bad(format!("cannot encode the header: {e}")))?;
+        let model = self
+            .model
+            .clone()
+            .into_record()
+            .into_bytes()
+            .map_err(|e| bad(format!("cannot encode the weights: {e:?}")))?;
+        let optim = self
+            .optim
+            .into_bytes()
+            .map_err(|e| bad(format!("cannot encode the optimiser state: {e:?}")))?;
+        let mut out = MAGIC.to_vec();
+        section(&mut out, &header);
+        section(&mut out, &model);
+        section(&mut out, &optim);
+        std::fs::write(path, out).map_err(|source| NetsError::Io {
+            action: "write",
+            path: path.to_path_buf(),
+            source,
+        })
+    }
+
+    /// Reads a learner written by [`save`](Self::save).
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, NetsError> {
+        let path = path.as_ref();
+        let bad = |reason: String| NetsError::BadFile {
+            path: path.to_path_buf(),
+            reason,
+        };
+        let bytes = std::fs::read(path).map_err(|source| NetsError::Io {
+            action: "read",
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let mut input = bytes
+            .strip_prefix(MAGIC.as_slice())
+            .ok_or_else(|| bad("it does not start with the il-nets marker".into()))?;
+        let header: Header =
+            serde_json::from_slice(take(&mut input, path, "header")?).map_err(|e| bad(format!("bad header: {e}")))?;
+        let model = take(&mut input, path, "weights")?.to_vec();
+        let optim = take(&mut input, path, "optimiser")?.to_vec();
+        let mut learner = NetLearner::new(header.config, header.seed)?;
+        let record =
+            ModuleRecord::from_bytes(Bytes::from_bytes_vec(model)).map_err(|e| bad(format!("bad weights: {e:?}")))?;
+        let net = learner
+            .model
+            .clone()
+            .try_load_record(record)
+            .map_err(|e| bad(format!("the weights do not fit the config: {e:?}")))?;
+        learner.set_model(net);
+        learner.optim = learner
+            .optim
+            .clone()
+            .from_bytes(Bytes::from_bytes_vec(optim))
+            .map_err(|e| bad(format!("bad optimiser state: {e:?}")))?;
+        learner.act_calls = header.act_calls;
+        learner.updates = header.updates;
+        Ok(learner)
+    }
+}
