@@ -1,1 +1,55 @@
-fn main() {}
+//! `cargo xtask`: the qe-dagger orchestrator (experiments, evaluations, benches), after matklad's
+//! cargo-xtask pattern. Each subcommand lives in its own module with an `Args` struct and a `run`.
+
+mod bench_env;
+mod expert_eval;
+mod stats;
+
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand};
+
+/// The qe-dagger orchestrator.
+#[derive(Debug, Parser)]
+#[command(name = "cargo xtask", bin_name = "cargo xtask", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+/// One variant per subcommand; add a module and a line here for a new one.
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Run an expert (built-in or external) for N episodes and summarise its returns.
+    ExpertEval(expert_eval::Args),
+    /// Measure single-thread environment throughput (steps and resets).
+    BenchEnv(bench_env::Args),
+}
+
+fn main() -> std::process::ExitCode {
+    match try_main() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            // One line, whatever the error, and no backtrace even with RUST_BACKTRACE set.
+            eprintln!("error: {}", format!("{e:#}").replace('\n', " "));
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn try_main() -> anyhow::Result<()> {
+    match Cli::parse().command {
+        Cmd::ExpertEval(args) => expert_eval::run(args),
+        Cmd::BenchEnv(args) => bench_env::run(args),
+    }
+}
+
+/// The workspace root, wherever the command is run from.
+// Used by the subcommands that read `data/` and write results (to come).
+#[allow(dead_code)]
+pub fn project_root() -> PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("xtask lives one level below the workspace root")
+        .to_path_buf()
+}

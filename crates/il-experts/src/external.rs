@@ -1,0 +1,394 @@
+//! An external expert: any program that answers JSON lines on stdin/stdout.
+//!
+//! Each query is one line `{"obs": [...], "expert_obs": [...]}` written to the program's stdin;
+//! the program answers one line `{"action": 2}` (discrete) or `{"action": [0.1, -0.3]}`
+//! (continuous) on its stdout. Its stderr is kept (the last lines) for error messages. This is
+//! how a person at a terminal, a planner or a Python policy becomes an [`Expert`].
+
+use std::collections::VecDeque;
+use std::io::{BufRead, BufReader, Write};
+use std::process::{Child, ChildStdin, Command, Stdio};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use il_core::{Action, Expert, ExpertError, Query};
+
+/// How many of the program's last stderr lines an error message quotes.
+const STDERR_LINES: usize = 5;
+/// How much of a reply or a query an error message quotes.
+const QUOTE_CHARS: usize = 300;
+
+/// Options of an [`ExternalExpert`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExternalExpertOptions {
+    /// How long to wait for each reply. A program that takes longer is stopped, since its late
+    /// reply would answer the wrong query.
+    pub timeout: Duration,
+}
+
+impl Default for ExternalExpertOptions {
+    fn default() -> Self {
+        ExternalExpertOptions {
+            timeout: Duration::from_secs(10),
+        }
+    }
+}
+
+/// Why the expert cannot answer any more.
+#[derive(Clone, Debug)]
+enum Dead {
+    Exited(String),
+    TimedOut(Duration),
+}
+
+/// A running expert program, spoken to in JSON lines.
+///
+/// A malformed reply is an error for that query only: the program stays in step (one line per
+/// query) and the next query goes to it as usual. A program that exits, closes its stdout or
+/// does not answer within the timeout is stopped; that query and every later one fail with an
+/// error saying so.
+pub struct ExternalExpert {
+    command: String,
+    child: Child,
+    stdin: Option<ChildStdin>,
+    replies: Receiver<std::io::Result<String>>,
+    stderr: Arc<Mutex<VecDeque<String>>>,
+    options: ExternalExpertOptions,
+    dead: Option<Dead>,
+}
+
+impl std::fmt::Debug for ExternalExpert {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ExternalExpert")
+            .field("command", &self.command)
+            .field("options", &self.options)
+            .field("dead", &self.dead)
+            .finish_non_exhaustive()
+    }
+}
+
+fn quote(s: &str) -> String {
+    let s = s.trim_end();
+    if s.chars().count() <= QUOTE_CHARS {
+        s.to_string()
+    } else {
+        format!("{}...", s.chars().take(QUOTE_CHARS).collect::<String>())
+    }
+}
+
+impl ExternalExpert {
+    /// Starts `command` through `sh -c`, so a command line with arguments works as typed.
+    pub fn spawn(command: &str, options: ExternalExpertOptions) -> Result<Self, ExpertError> {
+        if command.trim().is_empty() {
+            return Err(ExpertError::new("the external expert command is empty"));
+        }
+        let mut cmd = Command::new("sh");
+        cmd.arg("-c").arg(command);
+        Self::spawn_command(command.to_string(), cmd, options)
+    }
+
+    /// Starts a program with its arguments, without a shell.
+    pub fn spawn_program(program: &str, args: &[&str], options: ExternalExpertOptions) -> Result<Self, ExpertError> {
+        let mut cmd = Command::new(program);
+        cmd.args(args);
+        let shown = std::iter::once(program)
+            .chain(args.iter().copied())
+            .collect::<Vec<_>>()
+            .join(" ");
+        Self::spawn_command(shown, cmd, options)
+    }
+
+    fn spawn_command(command: String, mut cmd: Command, options: ExternalExpertOptions) -> Result<Self, ExpertError> {
+        if options.timeout.is_zero() {
+            return Err(ExpertError::new(
+                "external expert option `timeout` = 0s: it must be positive",
+            ));
+        }
+        let mut child = cmd
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .map_err(|e| ExpertError::with_source(format!("could not start expert command `{command}`: {e}"), e))?;
+        let stdin = child.stdin.take();
+        let stdout = child.stdout.take().expect("stdout is piped");
+        let stderr_pipe = child.stderr.take().expect("stderr is piped");
+        let (tx, replies) = channel();
+        std::thread::spawn(move || {
+            let mut reader = BufReader::new(stdout);
+            loop {
+                let mut line = String::new();
+                match reader.read_line(&mut line) {
+                    Ok(0) => break,
+                    Ok(_) => {
+                        if tx.send(Ok(line)).is_err() {
+                            break;
+                        }
+                    }
+                    Err(e) => {
+                        let _ = tx.send(Err(e));
+                        break;
+                    }
+                }
+            }
+        });
+        let stderr = Arc::new(Mutex::new(VecDeque::new()));
+        let tail = Arc::clone(&stderr);
+        std::thread::spawn(move || {
+            for line in BufReader::new(stderr_pipe).lines() {
+                let Ok(line) = line else { break };
+                let mut t = tail.lock().unwrap_or_else(|p| p.into_inner());
+                if t.len() == STDERR_LINES {
+                    t.pop_front();
+                }
+                t.push_back(line);
+            }
+        });
+        Ok(ExternalExpert {
+            command,
+            child,
+            stdin,
+            replies,
+            stderr,
+            options,
+            dead: None,
+        })
+    }
+
+    /// The command line the expert runs.
+    pub fn command(&self) -> &str {
+        &self.command
+    }
+
+    /// Whether the program can still answer queries.
+    pub fn is_alive(&self) -> bool {
+        self.dead.is_none()
+    }
+
+    fn stderr_tail(&self) -> String {
+        // Give the stderr reader a moment to collect what a dying program wrote last.
+        std::thread::sleep(Duration::from_millis(50));
+        let t = self.stderr.lock().unwrap_or_else(|p| p.into_inner());
+        if t.is_empty() {
+            "(nothing on stderr)".to_string()
+        } else {
+            format!("stderr: {}", t.iter().cloned().collect::<Vec<_>>().join(" | "))
+        }
+    }
+
+    /// Stops the program and records why; returns the error for the current query.
+    fn die(&mut self, why: Dead, sent: &str) -> ExpertError {
+        self.stdin = None;
+        let _ = self.child.kill();
+        let status = self
+            .child
+            .wait()
+            .map(|s| s.to_string())
+            .unwrap_or_else(|e| e.to_string());
+        let message = match &why {
+            Dead::Exited(what) => format!(
+                "expert `{}` {what} ({status}) after it was sent `{}`; {}",
+                self.command,
+                quote(sent),
+                self.stderr_tail()
+            ),
+            Dead::TimedOut(t) => format!(
+                "expert `{}` did not answer within {t:?} to `{}`; it was stopped and can no longer be used; {}",
+                self.command,
+                quote(sent),
+                self.stderr_tail()
+            ),
+        };
+        self.dead = Some(why);
+        ExpertError::new(message)
+    }
+}
+
+impl Expert for ExternalExpert {
+    fn label(&mut self, query: Query<'_>) -> Result<Action, ExpertError> {
+        if let Some(dead) = &self.dead {
+            let why = match dead {
+                Dead::Exited(what) => what.clone(),
+                Dead::TimedOut(t) => format!("did not answer within {t:?}"),
+            };
+            return Err(ExpertError::new(format!(
+                "expert `{}` is no longer running (it {why} earlier)",
+                self.command
+            )));
+        }
+        // Serialised as f32 (shortest round-trip digits), not widened to f64.
+        let values = |o: &il_core::Observation| serde_json::to_string(&o.to_vec()).expect("f32 vectors serialise");
+        let sent = format!(
+            r#"{{"obs":{},"expert_obs":{}}}"#,
+            values(query.obs),
+            values(query.expert_obs)
+        );
+        let wrote = match self.stdin.as_mut() {
+            Some(stdin) => writeln!(stdin, "{sent}").and_then(|()| stdin.flush()),
+            None => Err(std::io::Error::other("stdin closed")),
+        };
+        if let Err(e) = wrote {
+            return Err(self.die(Dead::Exited(format!("stopped reading its stdin ({e})")), &sent));
+        }
+        let line = match self.replies.recv_timeout(self.options.timeout) {
+            Ok(Ok(line)) => line,
+            Ok(Err(e)) => return Err(self.die(Dead::Exited(format!("broke its stdout ({e})")), &sent)),
+            Err(RecvTimeoutError::Disconnected) => {
+                return Err(self.die(Dead::Exited("exited without answering".into()), &sent));
+            }
+            Err(RecvTimeoutError::Timeout) => return Err(self.die(Dead::TimedOut(self.options.timeout), &sent)),
+        };
+        let malformed = |why: &str| {
+            ExpertError::new(format!(
+                "expert `{}` replied `{}` to `{}`: {why}; expected one line like {{\"action\": 2}} or \
+                 {{\"action\": [0.1, -0.3]}} (the expert is still running)",
+                self.command,
+                quote(&line),
+                quote(&sent)
+            ))
+        };
+        let value: serde_json::Value =
+            serde_json::from_str(&line).map_err(|e| malformed(&format!("not JSON ({e})")))?;
+        let action = value.get("action").ok_or_else(|| malformed("no `action` field"))?;
+        serde_json::from_value::<Action>(action.clone())
+            .map_err(|_| malformed("`action` is neither a non-negative integer nor a list of numbers"))
+    }
+}
+
+impl Drop for ExternalExpert {
+    fn drop(&mut self) {
+        // Closing stdin lets a well-behaved program exit by itself; then make sure it did.
+        self.stdin = None;
+        if self.dead.is_none() {
+            for _ in 0..20 {
+                if matches!(self.child.try_wait(), Ok(Some(_))) {
+                    return;
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use il_core::Observation;
+
+    fn ask(expert: &mut ExternalExpert, values: Vec<f32>) -> Result<Action, ExpertError> {
+        let obs = Observation::vector(values);
+        expert.label(Query {
+            obs: &obs,
+            expert_obs: &obs,
+        })
+    }
+
+    fn example_script() -> String {
+        format!("{}/../../examples/lunar_lander_expert.py", env!("CARGO_MANIFEST_DIR"))
+    }
+
+    fn fast() -> ExternalExpertOptions {
+        ExternalExpertOptions {
+            timeout: Duration::from_secs(5),
+        }
+    }
+
+    #[test]
+    fn the_example_script_agrees_with_the_heuristic() {
+        let mut discrete = ExternalExpert::spawn_program("python3", &[&example_script()], fast()).unwrap();
+        let mut continuous =
+            ExternalExpert::spawn_program("python3", &[&example_script(), "--continuous"], fast()).unwrap();
+        let mut env = il_envs::LunarLander::discrete();
+        let mut states = vec![il_core::Env::reset(&mut env, 5).unwrap().obs.to_vec()];
+        for k in 0..60 {
+            let a = Action::Discrete(k % 4);
+            let step = il_core::Env::step(&mut env, &a).unwrap();
+            states.push(step.obs.to_vec());
+            if step.done() {
+                break;
+            }
+        }
+        states.push(vec![0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0]);
+        for s in states {
+            let arr: [f32; 8] = s.clone().try_into().unwrap();
+            let want = crate::lunar_lander::heuristic_discrete(&arr);
+            assert_eq!(
+                ask(&mut discrete, s.clone()).unwrap(),
+                Action::Discrete(want),
+                "state {s:?}"
+            );
+            let got = ask(&mut continuous, s.clone()).unwrap();
+            let want = crate::lunar_lander::heuristic_continuous(&arr);
+            let got = got.as_continuous().unwrap().to_vec();
+            assert!(
+                got.iter().zip(want).all(|(g, w)| (g - w).abs() < 1e-4),
+                "{got:?} vs {want:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_crash_is_reported_with_what_was_sent_and_stderr() {
+        let script = "read line; echo '{\"action\": 1}'; read line; echo 'boom: segfault' >&2; exit 3";
+        let mut expert = ExternalExpert::spawn(script, fast()).unwrap();
+        assert_eq!(ask(&mut expert, vec![0.5]).unwrap(), Action::Discrete(1));
+        let err = ask(&mut expert, vec![0.25]).unwrap_err().to_string();
+        assert!(err.contains("exited without answering"), "{err}");
+        assert!(err.contains("\"obs\":[0.25]"), "{err}");
+        assert!(err.contains("boom: segfault"), "{err}");
+        assert!(err.contains("exit status: 3"), "{err}");
+        assert!(!expert.is_alive());
+        let again = ask(&mut expert, vec![0.0]).unwrap_err().to_string();
+        assert!(again.contains("no longer running"), "{again}");
+    }
+
+    #[test]
+    fn a_malformed_reply_is_reported_and_the_expert_stays_usable() {
+        let script = "read a; echo 'hello'; read b; echo '{\"act\": 1}'; read c; echo '{\"action\": \"up\"}'; \
+                      read d; echo '{\"action\": [0.5, -1]}'";
+        let mut expert = ExternalExpert::spawn(script, fast()).unwrap();
+        let err = ask(&mut expert, vec![1.0]).unwrap_err().to_string();
+        assert!(err.contains("replied `hello`") && err.contains("not JSON"), "{err}");
+        assert!(err.contains("\"obs\":[1.0]"), "{err}");
+        let err = ask(&mut expert, vec![2.0]).unwrap_err().to_string();
+        assert!(err.contains("no `action` field"), "{err}");
+        let err = ask(&mut expert, vec![3.0]).unwrap_err().to_string();
+        assert!(err.contains("neither"), "{err}");
+        assert!(expert.is_alive());
+        assert_eq!(
+            ask(&mut expert, vec![4.0]).unwrap(),
+            Action::Continuous(vec![0.5, -1.0])
+        );
+    }
+
+    #[test]
+    fn a_silent_expert_times_out() {
+        let opts = ExternalExpertOptions {
+            timeout: Duration::from_millis(200),
+        };
+        let mut expert = ExternalExpert::spawn("read line; sleep 30", opts).unwrap();
+        let err = ask(&mut expert, vec![7.0]).unwrap_err().to_string();
+        assert!(
+            err.contains("did not answer within 200ms") && err.contains("[7.0]"),
+            "{err}"
+        );
+        assert!(!expert.is_alive());
+    }
+
+    #[test]
+    fn a_missing_program_is_a_clear_error() {
+        let err = ExternalExpert::spawn_program("no-such-expert-program", &[], fast()).unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("could not start expert command `no-such-expert-program`"),
+            "{err}"
+        );
+        // Through the shell, a missing program exits 127 at the first query.
+        let mut expert = ExternalExpert::spawn("no-such-expert-program --flag", fast()).unwrap();
+        let err = ask(&mut expert, vec![0.0]).unwrap_err().to_string();
+        assert!(err.contains("no-such-expert-program") && err.contains("127"), "{err}");
+    }
+}
