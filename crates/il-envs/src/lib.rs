@@ -1,7 +1,11 @@
 #![doc = include_str!("../README.md")]
 
+pub mod fetch;
+pub mod lunar_lander;
 pub mod point_mass;
 pub mod registry;
 
+pub use fetch::{FetchEnv, FetchTask};
+pub use lunar_lander::LunarLander;
 pub use point_mass::PointMass;
 pub use registry::{BoxedEnv, make_env};

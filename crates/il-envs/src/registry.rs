@@ -27,6 +27,31 @@ pub const ENVS: &[EnvEntry] = &[
         summary: "point in the unit square reaching a goal, 2 continuous actions",
         make: || Box::new(crate::PointMass::continuous()),
     },
+    EnvEntry {
+        name: "lunar-lander",
+        summary: "Gymnasium's LunarLander-v3 on rapier2d, 4 discrete actions",
+        make: || Box::new(crate::LunarLander::discrete()),
+    },
+    EnvEntry {
+        name: "lunar-lander-continuous",
+        summary: "Gymnasium's LunarLander-v3 (continuous=True) on rapier2d, 2 continuous actions",
+        make: || Box::new(crate::LunarLander::continuous()),
+    },
+    EnvEntry {
+        name: "fetch-reach",
+        summary: "Gymnasium-Robotics' FetchReach-v4 on rapier3d, 4 continuous actions",
+        make: || Box::new(crate::FetchEnv::reach()),
+    },
+    EnvEntry {
+        name: "fetch-push",
+        summary: "Gymnasium-Robotics' FetchPush-v4 on rapier3d, 4 continuous actions",
+        make: || Box::new(crate::FetchEnv::push()),
+    },
+    EnvEntry {
+        name: "fetch-pick-and-place",
+        summary: "Gymnasium-Robotics' FetchPickAndPlace-v4 on rapier3d, 4 continuous actions",
+        make: || Box::new(crate::FetchEnv::pick_and_place()),
+    },
 ];
 
 /// The name was not registered.

@@ -28,6 +28,31 @@ pub const EXPERTS: &[ExpertEntry] = &[
         summary: "moves straight at the goal",
         make: || Box::new(crate::PointMassExpert::Continuous),
     },
+    ExpertEntry {
+        env: "lunar-lander",
+        summary: "Gymnasium's LunarLander heuristic, discrete",
+        make: || Box::new(crate::LunarLanderHeuristic::Discrete),
+    },
+    ExpertEntry {
+        env: "lunar-lander-continuous",
+        summary: "Gymnasium's LunarLander heuristic, continuous",
+        make: || Box::new(crate::LunarLanderHeuristic::Continuous),
+    },
+    ExpertEntry {
+        env: "fetch-reach",
+        summary: "scripted: proportional control of the gripper towards the goal",
+        make: || Box::new(crate::FetchExpert::new(il_envs::FetchTask::Reach)),
+    },
+    ExpertEntry {
+        env: "fetch-push",
+        summary: "scripted: behind the block on the goal line, lower, push",
+        make: || Box::new(crate::FetchExpert::new(il_envs::FetchTask::Push)),
+    },
+    ExpertEntry {
+        env: "fetch-pick-and-place",
+        summary: "scripted: open above the block, descend, close, lift and carry",
+        make: || Box::new(crate::FetchExpert::new(il_envs::FetchTask::PickAndPlace)),
+    },
 ];
 
 /// No built-in expert for that environment.
