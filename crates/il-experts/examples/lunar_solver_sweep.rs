@@ -18,12 +18,45 @@ fn main() {
     };
     let base = SolverSettings::default();
     let rows = [
-        ("4 substeps, 1 PGS, 60 Hz, damping 10", SolverSettings { contact_damping_ratio: 10.0, ..base }),
-        ("8 substeps, 1 PGS, 60 Hz, damping 10", SolverSettings { substeps: 8, contact_damping_ratio: 10.0, ..base }),
-        ("4 substeps, 2 PGS, 60 Hz, damping 10", SolverSettings { pgs_iterations: 2, contact_damping_ratio: 10.0, ..base }),
-        ("4 substeps, 1 PGS, 120 Hz, damping 10", SolverSettings { contact_frequency: 120.0, contact_damping_ratio: 10.0, ..base }),
+        (
+            "4 substeps, 1 PGS, 60 Hz, damping 10",
+            SolverSettings {
+                contact_damping_ratio: 10.0,
+                ..base
+            },
+        ),
+        (
+            "8 substeps, 1 PGS, 60 Hz, damping 10",
+            SolverSettings {
+                substeps: 8,
+                contact_damping_ratio: 10.0,
+                ..base
+            },
+        ),
+        (
+            "4 substeps, 2 PGS, 60 Hz, damping 10",
+            SolverSettings {
+                pgs_iterations: 2,
+                contact_damping_ratio: 10.0,
+                ..base
+            },
+        ),
+        (
+            "4 substeps, 1 PGS, 120 Hz, damping 10",
+            SolverSettings {
+                contact_frequency: 120.0,
+                contact_damping_ratio: 10.0,
+                ..base
+            },
+        ),
         ("4 substeps, 1 PGS, 60 Hz, damping 1 (default)", base),
-        ("4 substeps, 1 PGS, 30 Hz, damping 1", SolverSettings { contact_frequency: 30.0, ..base }),
+        (
+            "4 substeps, 1 PGS, 30 Hz, damping 1",
+            SolverSettings {
+                contact_frequency: 30.0,
+                ..base
+            },
+        ),
     ];
     println!("| settings | mean return | landed at rest | time limits |");
     println!("| --- | --- | --- | --- |");
@@ -33,7 +66,12 @@ fn main() {
         let (mut total, mut landed, mut time_limits) = (0.0, 0, 0);
         for seed in 0..episodes {
             let ep = run_episode(&mut env, seed, EpisodeLimits::default(), "sweep", |v| {
-                Ok(expert.label(Query { obs: v.obs, expert_obs: v.expert_obs }).expect("heuristic labels every state"))
+                Ok(expert
+                    .label(Query {
+                        obs: v.obs,
+                        expert_obs: v.expert_obs,
+                    })
+                    .expect("heuristic labels every state"))
             })
             .unwrap_or_else(|e| panic!("{name}, seed {seed}: {e}"));
             total += ep.total_reward;
@@ -41,6 +79,10 @@ fn main() {
             time_limits += usize::from(!ep.terminated);
         }
         let n = episodes as f64;
-        println!("| {name} | {:.1} | {:.0}% | {time_limits} |", total / n, 100.0 * landed as f64 / n);
+        println!(
+            "| {name} | {:.1} | {:.0}% | {time_limits} |",
+            total / n,
+            100.0 * landed as f64 / n
+        );
     }
 }
