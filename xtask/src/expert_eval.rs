@@ -3,7 +3,7 @@
 use std::time::{Duration, Instant};
 
 use anyhow::bail;
-use il_core::{EpisodeLimits, Expert, LoopError, Query, run_episode};
+use il_core::{EpisodeLimits, Expert, LoopError, run_episode};
 use il_experts::{BoxedExpert, Counting, ExternalExpert, ExternalExpertOptions};
 
 use crate::stats::{mean, median, share_at_least};
@@ -76,15 +76,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let seed = args.seed + i;
         let context = format!("episode {i} (seed {seed})");
         let episode = run_episode(&mut env, seed, EpisodeLimits::default(), &context, |view| {
-            expert
-                .label(Query {
-                    obs: view.obs,
-                    expert_obs: view.expert_obs,
-                })
-                .map_err(|source| LoopError::Expert {
-                    context: format!("{context}, step {}", view.step),
-                    source,
-                })
+            expert.label(view.query()).map_err(|source| LoopError::Expert {
+                context: format!("{context}, step {}", view.step),
+                source,
+            })
         })
         // LoopError's message already names its cause: a fresh message keeps the line short.
         .map_err(|e| anyhow::anyhow!("expert-eval of {expert_name} on `{}` failed: {e}", args.env))?;

@@ -10,7 +10,7 @@ use crate::config::LoopParams;
 use crate::data::{Driver, LabelledSet, Pool, PoolEntry};
 use crate::env::Env;
 use crate::error::LoopError;
-use crate::expert::{Expert, Query};
+use crate::expert::Expert;
 use crate::learner::Learner;
 use crate::record::IterationRecord;
 use crate::rollout::{EpisodeLimits, StepView, run_episode};
@@ -180,36 +180,30 @@ impl<E: Env, X: Expert, L: Learner, S: Selector> QeDagger<E, X, L, S> {
             let (expert, learner, labelled, state) =
                 (&mut self.expert, &mut self.learner, &mut self.labelled, &mut self.state);
             let episode = run_episode(&mut self.env, seed, limits, &context, |view: StepView<'_>| {
-                let expert_drives = coin.random::<f64>() < beta;
+                let driver = if coin.random::<f64>() < beta {
+                    Driver::Expert
+                } else {
+                    Driver::Learner
+                };
                 let at = || format!("{context}, step {}", view.step);
-                if expert_drives {
+                pool.push(PoolEntry {
+                    obs: view.obs.clone(),
+                    expert_obs: view.expert_obs.clone(),
+                    driver,
+                    episode: ep,
+                    step: view.step,
+                });
+                if driver == Driver::Expert {
                     let action = expert
-                        .label(Query {
-                            obs: view.obs,
-                            expert_obs: view.expert_obs,
-                        })
+                        .label(view.query())
                         .map_err(|source| LoopError::Expert { context: at(), source })?;
                     state.total_queries += 1;
                     action_space
                         .check_action(&action)
                         .map_err(|source| LoopError::BadLabel { context: at(), source })?;
                     labelled.push(view.obs.clone(), action.clone(), Driver::Expert, i);
-                    pool.push(PoolEntry {
-                        obs: view.obs.clone(),
-                        expert_obs: view.expert_obs.clone(),
-                        driver: Driver::Expert,
-                        episode: ep,
-                        step: view.step,
-                    });
                     Ok(action)
                 } else {
-                    pool.push(PoolEntry {
-                        obs: view.obs.clone(),
-                        expert_obs: view.expert_obs.clone(),
-                        driver: Driver::Learner,
-                        episode: ep,
-                        step: view.step,
-                    });
                     learner
                         .act(view.obs)
                         .map_err(|source| LoopError::Learner { context: at(), source })

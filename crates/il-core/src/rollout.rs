@@ -2,6 +2,7 @@
 
 use crate::env::Env;
 use crate::error::LoopError;
+use crate::expert::Query;
 use crate::obs::Observation;
 use crate::space::Action;
 
@@ -37,6 +38,16 @@ pub struct StepView<'a> {
     pub obs: &'a Observation,
     /// What the expert sees.
     pub expert_obs: &'a Observation,
+}
+
+impl<'a> StepView<'a> {
+    /// The state as a query to an expert.
+    pub fn query(&self) -> Query<'a> {
+        Query {
+            obs: self.obs,
+            expert_obs: self.expert_obs,
+        }
+    }
 }
 
 /// Runs one episode from `env.reset(seed)`, asking `act` for each action.

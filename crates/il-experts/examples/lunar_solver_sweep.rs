@@ -3,7 +3,7 @@
 //!
 //! `cargo run -p il-experts --example lunar_solver_sweep -- [EPISODES]` (default 100).
 
-use il_core::{EpisodeLimits, Expert, Query, run_episode};
+use il_core::{EpisodeLimits, Expert, run_episode};
 use il_envs::lunar_lander::{LunarLander, SolverSettings};
 use il_experts::LunarLanderHeuristic;
 
@@ -66,12 +66,7 @@ fn main() {
         let (mut total, mut landed, mut time_limits) = (0.0, 0, 0);
         for seed in 0..episodes {
             let ep = run_episode(&mut env, seed, EpisodeLimits::default(), "sweep", |v| {
-                Ok(expert
-                    .label(Query {
-                        obs: v.obs,
-                        expert_obs: v.expert_obs,
-                    })
-                    .expect("heuristic labels every state"))
+                Ok(expert.label(v.query()).expect("heuristic labels every state"))
             })
             .unwrap_or_else(|e| panic!("{name}, seed {seed}: {e}"));
             total += ep.total_reward;

@@ -122,12 +122,7 @@ mod tests {
         let counter = counting.counter();
         let mut boxed: crate::BoxedExpert = Box::new(counting);
         let ep = il_core::run_episode(&mut env, 4, il_core::EpisodeLimits::default(), "count", |v| {
-            Ok(boxed
-                .label(Query {
-                    obs: v.obs,
-                    expert_obs: v.expert_obs,
-                })
-                .unwrap())
+            Ok(boxed.label(v.query()).unwrap())
         })
         .unwrap();
         assert_eq!(counter.answered(), ep.length as u64);

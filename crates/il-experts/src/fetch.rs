@@ -162,12 +162,7 @@ mod tests {
         let n = seeds.end - seeds.start;
         for seed in seeds {
             let ep = run_episode(&mut env, seed, limits, "expert test", |v| {
-                Ok(expert
-                    .label(Query {
-                        obs: v.obs,
-                        expert_obs: v.expert_obs,
-                    })
-                    .unwrap())
+                Ok(expert.label(v.query()).unwrap())
             })
             .unwrap();
             steps += ep.length;

@@ -143,12 +143,7 @@ mod tests {
         let mut total = 0.0;
         for seed in seeds {
             let ep = run_episode(env, seed, EpisodeLimits::default(), "heuristic", |v| {
-                Ok(expert
-                    .label(Query {
-                        obs: v.obs,
-                        expert_obs: v.expert_obs,
-                    })
-                    .unwrap())
+                Ok(expert.label(v.query()).unwrap())
             })
             .unwrap();
             total += ep.total_reward;
@@ -169,12 +164,7 @@ mod tests {
         let (mut landed, mut on_pad) = (0, 0);
         for seed in 0..10 {
             let ep = run_episode(&mut env, seed, EpisodeLimits::default(), "landing", |v| {
-                Ok(expert
-                    .label(Query {
-                        obs: v.obs,
-                        expert_obs: v.expert_obs,
-                    })
-                    .unwrap())
+                Ok(expert.label(v.query()).unwrap())
             })
             .unwrap();
             if ep.success != Some(true) {

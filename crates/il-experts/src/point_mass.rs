@@ -49,12 +49,7 @@ mod tests {
         ] {
             for seed in 0..50 {
                 let ep = run_episode(&mut env, seed, EpisodeLimits::default(), "test", |v| {
-                    Ok(expert
-                        .label(Query {
-                            obs: v.obs,
-                            expert_obs: v.expert_obs,
-                        })
-                        .unwrap())
+                    Ok(expert.label(v.query()).unwrap())
                 })
                 .unwrap();
                 assert_eq!(ep.success, Some(true), "seed {seed} with {expert:?}");

@@ -73,12 +73,7 @@ impl Qbc {
 
 impl Utility for Qbc {
     fn utility_name(&self) -> String {
-        match self.measure {
-            QbcMeasure::JensenShannon => "qbc-js",
-            QbcMeasure::KlToConsensus => "qbc-kl",
-            QbcMeasure::Entropy => "qbc-entropy",
-        }
-        .to_string()
+        self.name().to_string()
     }
 
     fn utilities(
