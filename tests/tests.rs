@@ -2,4 +2,5 @@
 
 mod common;
 mod errors;
+mod invaders_cnn;
 mod loop_end_to_end;

@@ -2,7 +2,15 @@
 //! cargo-xtask pattern. Each subcommand lives in its own module with an `Args` struct and a `run`.
 
 mod bench_env;
+mod checkpoint;
+mod curves;
+mod experiment;
 mod expert_eval;
+mod plot;
+mod render;
+mod report;
+mod reproduce;
+mod runner;
 mod stats;
 
 use std::path::PathBuf;
@@ -24,6 +32,12 @@ enum Cmd {
     ExpertEval(expert_eval::Args),
     /// Measure single-thread environment throughput (steps and resets).
     BenchEnv(bench_env::Args),
+    /// Draw the built-in expert playing Invaders into an animated GIF or a PNG contact sheet.
+    Render(render::Args),
+    /// Run one experiment config for one seed into a folder (rerunning resumes it).
+    Run(runner::Args),
+    /// Run the thesis's experiments and generate docs/REPRODUCTION.md and docs/figures/.
+    ReproduceFigures(reproduce::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -41,12 +55,13 @@ fn try_main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Cmd::ExpertEval(args) => expert_eval::run(args),
         Cmd::BenchEnv(args) => bench_env::run(args),
+        Cmd::Render(args) => render::run(args),
+        Cmd::Run(args) => runner::run_cli(args),
+        Cmd::ReproduceFigures(args) => reproduce::run(args),
     }
 }
 
 /// The workspace root, wherever the command is run from.
-// Used by the subcommands that read `data/` and write results (to come).
-#[allow(dead_code)]
 pub fn project_root() -> PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .parent()

@@ -52,6 +52,16 @@ pub const ENVS: &[EnvEntry] = &[
         summary: "Gymnasium-Robotics' FetchPickAndPlace-v4 on rapier3d, 4 continuous actions",
         make: || Box::new(crate::FetchEnv::pick_and_place()),
     },
+    EnvEntry {
+        name: "invaders",
+        summary: "Space Invaders of our own from pixels: 4 x 84 x 84 stacked frames, 6 discrete actions",
+        make: || Box::new(crate::Invaders::pixels()),
+    },
+    EnvEntry {
+        name: "invaders-state",
+        summary: "the same Invaders game with a compact feature-vector observation, 6 discrete actions",
+        make: || Box::new(crate::Invaders::state_features()),
+    },
 ];
 
 /// The name was not registered.

@@ -53,6 +53,16 @@ pub const EXPERTS: &[ExpertEntry] = &[
         summary: "scripted: open above the block, descend, close, lift and carry",
         make: || Box::new(crate::FetchExpert::new(il_envs::FetchTask::PickAndPlace)),
     },
+    ExpertEntry {
+        env: "invaders",
+        summary: "scripted, from the game state: dodges bombs, lines up under the best target, fires when a shot would hit",
+        make: || Box::new(crate::InvadersExpert),
+    },
+    ExpertEntry {
+        env: "invaders-state",
+        summary: "the same scripted Invaders player",
+        make: || Box::new(crate::InvadersExpert),
+    },
 ];
 
 /// No built-in expert for that environment.

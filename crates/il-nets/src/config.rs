@@ -25,7 +25,8 @@ pub enum TrunkConfig {
 #[serde(rename_all = "snake_case")]
 pub enum GaussianLoss {
     /// Eq. 3.3: `exp(-log_var) * (a* - mean)^2 + log_var`, summed over action dims, averaged over
-    /// the batch. The head has a log-variance output.
+    /// the batch, with `log_var` bounded to [-20, 20] so that a label the mean fits exactly cannot
+    /// drive it to overflow. The head has a log-variance output.
     Heteroscedastic,
     /// Mean squared error, summed over action dims, averaged over the batch. No log-variance output.
     Mse,

@@ -89,6 +89,9 @@ fn plain_device(backend: Backend) -> Device {
     }
 }
 
+/// Bound of the log-variance in the heteroscedastic loss (variances from 2e-9 to 5e8).
+const LOG_VAR_BOUND: f32 = 20.0;
+
 fn tensor2(values: Vec<f32>, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
     Tensor::from_data(TensorData::new(values, [rows, cols]), device)
 }
@@ -303,7 +306,14 @@ impl NetLearner {
             (Some((max_a, _)), log_var) => {
                 let err2 = (y - gaussian_mean(out.out, max_a)).square();
                 match log_var {
-                    Some(lv) => (err2 * lv.clone().neg().exp() + lv).sum(),
+                    // The log-variance is bounded to [-LOG_VAR_BOUND, LOG_VAR_BOUND]: where a label
+                    // saturates the tanh mean (the Fetch experts' +-1 gripper commands), the f32
+                    // error is exactly 0, an unbounded log-variance falls until exp overflows, and
+                    // the loss turns NaN (seen on FetchPush).
+                    Some(lv) => {
+                        let lv = lv.clamp(-LOG_VAR_BOUND, LOG_VAR_BOUND);
+                        (err2 * lv.clone().neg().exp() + lv).sum()
+                    }
                     None => err2.sum(),
                 }
             }
@@ -324,6 +334,7 @@ impl NetLearner {
 
     /// One update: warm-started epochs of shuffled minibatches over the whole labelled set.
     pub fn train(&mut self, data: &LabelledSet, rng: &mut SeededRng) -> Result<UpdateStats, NetsError> {
+        let _flush = crate::denormals::FlushDenormals::new();
         if data.is_empty() {
             return Err(NetsError::EmptyData);
         }
@@ -384,6 +395,7 @@ impl NetLearner {
     /// Deterministic predictions (dropout off) for `states`: class probabilities or action means
     /// (and log-variances).
     pub fn predict(&self, states: &[&Observation]) -> Result<Predictions, NetsError> {
+        let _flush = crate::denormals::FlushDenormals::new();
         let s = states.len();
         let x = tensor2(self.gather_refs(states)?, s, self.params.obs_len(), &self.valid_device);
         let out = self
@@ -455,6 +467,7 @@ impl NetLearner {
     /// Committee predictions: `committee_passes` dropout passes per state in one batched forward,
     /// masks drawn from `rng`.
     pub fn predict_committee(&self, states: &[&Observation], rng: &mut SeededRng) -> Result<Committee, NetsError> {
+        let _flush = crate::denormals::FlushDenormals::new();
         let t = self.config().committee_passes;
         let dims = self.params.out_dim();
         let (values, log_vars) = self.passes(states, t, rng)?;
@@ -471,6 +484,7 @@ impl NetLearner {
     /// The greedy action: from the deterministic net, or from the mean of `act_passes` dropout
     /// passes (their masks from a stream derived from the seed and the number of such calls).
     pub fn greedy(&mut self, obs: &Observation) -> Result<Action, NetsError> {
+        let _flush = crate::denormals::FlushDenormals::new();
         let passes = self.config().act_passes;
         let mean = if passes == 0 || matches!(self.config().dropout, DropoutConfig::None) {
             self.predict(&[obs])?.values

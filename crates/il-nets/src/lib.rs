@@ -6,6 +6,7 @@
 //!   compiled either way and selectable per learner through [`NetConfig::backend`].
 
 mod config;
+mod denormals;
 mod error;
 mod learner;
 mod net;

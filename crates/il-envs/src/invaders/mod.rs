@@ -1,0 +1,311 @@
+//! Invaders: a Space Invaders game of our own with the Atari interface of the DeepMind
+//! preprocessing (6 actions, frame skip 4 with a max over the last two frames, 84 × 84 grayscale
+//! frames stacked 4 deep, random no-op starts), after `shared/specs/invaders.md`.
+//!
+//! The game rules are in [`game`], the native frame in [`render`], the resize in
+//! [`preprocess`]. The learner sees stacked frames ([`ObsKind::Pixels`], the default) or a
+//! compact feature vector ([`ObsKind::State`]); the expert always sees the whole game state,
+//! encoded by [`InvadersState::to_expert_obs`].
+
+pub mod game;
+pub mod preprocess;
+pub mod render;
+#[cfg(test)]
+mod tests;
+
+use std::collections::VecDeque;
+use std::sync::Arc;
+
+use il_core::rand::{RngExt, SeedableRng};
+use il_core::{Action, Env, EnvError, Observation, Reset, SeededRng, Space, Step};
+
+use game::{CANNON_MAX, CANNON_MIN, COLS, HEIGHT, MAX_BOMBS, MYSTERY_GAP, ROWS, SHIELD_COLS, SHIELD_ROWS, WIDTH};
+pub use game::{Formation, Input, InvadersState, ShotEnd};
+use preprocess::{Preprocess, SIZE};
+
+/// Frames per agent step.
+pub const FRAME_SKIP: usize = 4;
+/// Processed frames in one observation.
+pub const STACK: usize = 4;
+/// Most no-op steps after a reset (drawn uniformly from `0..=NOOP_MAX`).
+pub const NOOP_MAX: u32 = 30;
+/// Episode cap in agent steps (108,000 frames).
+pub const MAX_STEPS: usize = 27_000;
+/// The actions, in the Atari order.
+pub const ACTIONS: [&str; 6] = ["NOOP", "FIRE", "RIGHT", "LEFT", "RIGHTFIRE", "LEFTFIRE"];
+/// Length of the compact feature vector of [`ObsKind::State`].
+pub const STATE_FEATURES: usize = 8 + 3 * MAX_BOMBS + 2 * COLS + 5 + 3 * 4;
+
+/// What the learner observes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ObsKind {
+    /// The last 4 processed frames, shape `[4, 84, 84]`, u8 frames read as `byte / 255`.
+    Pixels,
+    /// A compact feature vector of [`STATE_FEATURES`] values in `[-1, 1]` (see [`features`]).
+    State,
+}
+
+/// The Invaders environment.
+pub struct Invaders {
+    kind: ObsKind,
+    max_steps: usize,
+    state: InvadersState,
+    rng: SeededRng,
+    /// The last two native frames of a step.
+    native: [Vec<u8>; 2],
+    preprocess: Preprocess,
+    stack: VecDeque<Arc<[u8]>>,
+    t: usize,
+    noops: u32,
+    running: bool,
+    obs_space: Space,
+    action_space: Space,
+}
+
+impl std::fmt::Debug for Invaders {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Invaders")
+            .field("kind", &self.kind)
+            .field("max_steps", &self.max_steps)
+            .field("t", &self.t)
+            .field("running", &self.running)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Invaders {
+    /// The pixel variant (registered as `invaders`).
+    pub fn pixels() -> Self {
+        Self::new(ObsKind::Pixels)
+    }
+
+    /// The compact feature-vector variant (registered as `invaders-state`).
+    pub fn state_features() -> Self {
+        Self::new(ObsKind::State)
+    }
+
+    /// Either variant, with the [`MAX_STEPS`] cap.
+    pub fn new(kind: ObsKind) -> Self {
+        let obs_space = match kind {
+            ObsKind::Pixels => {
+                let n = STACK * SIZE * SIZE;
+                Space::boxed(vec![STACK, SIZE, SIZE], vec![0.0; n], vec![1.0; n]).expect("a valid box")
+            }
+            ObsKind::State => Space::boxed(
+                vec![STATE_FEATURES],
+                vec![-1.0; STATE_FEATURES],
+                vec![1.0; STATE_FEATURES],
+            )
+            .expect("a valid box"),
+        };
+        Invaders {
+            kind,
+            max_steps: MAX_STEPS,
+            state: InvadersState::new(MYSTERY_GAP.start),
+            rng: SeededRng::seed_from_u64(0),
+            native: [vec![0; WIDTH * HEIGHT], vec![0; WIDTH * HEIGHT]],
+            preprocess: Preprocess::default(),
+            stack: VecDeque::with_capacity(STACK + 1),
+            t: 0,
+            noops: 0,
+            running: false,
+            obs_space,
+            action_space: Space::Discrete { n: ACTIONS.len() },
+        }
+    }
+
+    /// Truncates episodes after `max_steps` agent steps instead of [`MAX_STEPS`] (for short
+    /// tests and quick evaluations); fails on 0.
+    pub fn with_max_steps(mut self, max_steps: usize) -> Result<Self, EnvError> {
+        if max_steps == 0 {
+            return Err(EnvError::Other("invalid Invaders setting `max_steps` = 0".into()));
+        }
+        self.max_steps = max_steps;
+        Ok(self)
+    }
+
+    /// What the learner observes.
+    pub fn kind(&self) -> ObsKind {
+        self.kind
+    }
+
+    /// The game state after the last reset or step.
+    pub fn state(&self) -> &InvadersState {
+        &self.state
+    }
+
+    /// No-op steps played by the last reset.
+    pub fn noops(&self) -> u32 {
+        self.noops
+    }
+
+    /// The current native 210 × 160 frame (gray levels of [`render`]).
+    pub fn native_frame(&self) -> Vec<u8> {
+        let mut out = vec![0; WIDTH * HEIGHT];
+        render::draw(&self.state, &mut out);
+        out
+    }
+
+    /// Plays one agent step: the input for [`FRAME_SKIP`] frames, the last two drawn (only for
+    /// pixels). Returns the points scored.
+    fn advance(&mut self, input: Input) -> u32 {
+        let mut points = 0;
+        let mut drawn = [false; 2];
+        for i in 0..FRAME_SKIP {
+            points += self.state.tick(input, &mut self.rng);
+            let slot = i + 2 >= FRAME_SKIP;
+            if self.kind == ObsKind::Pixels && (slot || self.state.game_over) {
+                let k = if slot { i + 2 - FRAME_SKIP } else { 0 };
+                render::draw(&self.state, &mut self.native[k]);
+                drawn[k] = true;
+            }
+            if self.state.game_over {
+                break;
+            }
+        }
+        // A game that ended early has only its last frame drawn: the max is that frame.
+        if self.kind == ObsKind::Pixels && !drawn[1] {
+            let [a, b] = &mut self.native;
+            b.copy_from_slice(a);
+        }
+        points
+    }
+
+    /// The processed frame of the last step, pushed onto the stack.
+    fn push_frame(&mut self) {
+        let mut frame = vec![0u8; SIZE * SIZE];
+        let [a, b] = &self.native;
+        self.preprocess.max_resize(a, b, &mut frame);
+        self.stack.push_back(frame.into());
+        while self.stack.len() > STACK {
+            self.stack.pop_front();
+        }
+    }
+
+    fn observe(&self) -> Observation {
+        match self.kind {
+            ObsKind::Pixels => Observation::stacked_frames(self.stack.iter().cloned().collect(), SIZE, SIZE)
+                .expect("processed frames are 84 x 84"),
+            ObsKind::State => Observation::vector(features(&self.state)),
+        }
+    }
+
+    fn expert_obs(&self) -> Observation {
+        Observation::vector(self.state.to_expert_obs())
+    }
+}
+
+/// The compact features of a state, each in `[-1, 1]`: the cannon (x, in play), the shot
+/// (in flight, x, y), lives, wave, the mystery ship (crossing, x), the bombs (in flight, x, y),
+/// each column's lowest invader (any alive, bottom y), the formation (x, y, direction, share
+/// alive, march clock), and the intact share of each quarter of each shield.
+pub fn features(s: &InvadersState) -> Vec<f32> {
+    let (w, h) = (WIDTH as f32, HEIGHT as f32);
+    let b = |x: bool| if x { 1.0 } else { 0.0 };
+    let mut v = Vec::with_capacity(STATE_FEATURES);
+    let (sx, sy) = s.shot.unwrap_or((0, 0));
+    let (mx, _) = s.mystery.unwrap_or((0, 0));
+    v.extend([
+        (s.cannon_x - CANNON_MIN) as f32 / (CANNON_MAX - CANNON_MIN) as f32,
+        b(s.cannon_active()),
+        b(s.shot.is_some()),
+        sx as f32 / w,
+        sy as f32 / h,
+        s.lives as f32 / game::LIVES as f32,
+        (s.wave.min(10) as f32) / 10.0,
+        if s.mystery.is_some() {
+            (mx as f32 / w).clamp(-1.0, 1.0)
+        } else {
+            -1.0
+        },
+    ]);
+    for bomb in &s.bombs {
+        let (x, y) = bomb.unwrap_or((0, 0));
+        v.extend([b(bomb.is_some()), x as f32 / w, y as f32 / h]);
+    }
+    let f = &s.formation;
+    for c in 0..COLS {
+        let low = f.lowest(c);
+        v.extend([
+            b(low.is_some()),
+            low.map_or(0.0, |r| (f.row_y(r) + game::INVADER_H) as f32 / h),
+        ]);
+    }
+    v.extend([
+        f.x as f32 / w,
+        f.y as f32 / h,
+        f.dir as f32,
+        f.count() as f32 / (ROWS * COLS) as f32,
+        (f.timer as f32 / game::march_interval(f.count(), s.wave) as f32).min(1.0),
+    ]);
+    for shield in &s.shields {
+        for q in 0..4 {
+            let cols = 2 * q..2 * q + 2;
+            let mut intact = 0;
+            for r in 0..SHIELD_ROWS {
+                for c in cols.clone() {
+                    intact += (shield >> (r * SHIELD_COLS + c) & 1) as u32;
+                }
+            }
+            v.push(intact as f32 / (2 * SHIELD_ROWS) as f32);
+        }
+    }
+    debug_assert_eq!(v.len(), STATE_FEATURES);
+    v
+}
+
+impl Env for Invaders {
+    fn observation_space(&self) -> &Space {
+        &self.obs_space
+    }
+
+    fn action_space(&self) -> &Space {
+        &self.action_space
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<Reset, EnvError> {
+        self.rng = SeededRng::seed_from_u64(seed);
+        self.noops = self.rng.random_range(0..=NOOP_MAX);
+        let mystery = self.rng.random_range(MYSTERY_GAP);
+        self.state = InvadersState::new(mystery);
+        self.stack.clear();
+        let noop = Input::from_action(0);
+        if self.kind == ObsKind::Pixels {
+            render::draw(&self.state, &mut self.native[0]);
+            let [a, b] = &mut self.native;
+            b.copy_from_slice(a);
+        }
+        for _ in 0..self.noops {
+            self.advance(noop);
+        }
+        // The stack starts as the first observed frame, four times (as the frame-stack wrapper
+        // does after the no-op starts).
+        if self.kind == ObsKind::Pixels {
+            self.push_frame();
+            let first = self.stack[0].clone();
+            while self.stack.len() < STACK {
+                self.stack.push_back(first.clone());
+            }
+        }
+        self.t = 0;
+        self.running = true;
+        Ok(Reset::new(self.observe()).with_expert_obs(self.expert_obs()))
+    }
+
+    fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
+        if !self.running {
+            return Err(EnvError::NotRunning);
+        }
+        self.action_space.check_action(action)?;
+        let a = action.as_discrete().expect("checked as discrete");
+        let points = self.advance(Input::from_action(a));
+        if self.kind == ObsKind::Pixels {
+            self.push_frame();
+        }
+        self.t += 1;
+        let terminated = self.state.game_over;
+        let truncated = !terminated && self.t >= self.max_steps;
+        self.running = !(terminated || truncated);
+        Ok(Step::new(self.observe(), f64::from(points), terminated, truncated).with_expert_obs(self.expert_obs()))
+    }
+}

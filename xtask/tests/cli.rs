@@ -1,0 +1,120 @@
+//! The `cargo xtask` command line as a user meets it: the quick reproduction end to end, reruns
+//! that skip finished work, and bad input that fails with one clear line and touches nothing.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn xtask(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(args)
+        .output()
+        .expect("the xtask binary runs")
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("qe-xtask-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).to_string()
+}
+
+fn records(dir: &Path) -> String {
+    std::fs::read_to_string(dir.join("runs/lunar-lander/uniform/seed-0/records.jsonl")).unwrap()
+}
+
+#[test]
+fn the_quick_reproduction_writes_a_marked_report_with_plots_and_a_rerun_changes_nothing() {
+    let out = temp_dir("quick");
+    let out_s = out.to_str().unwrap();
+    let run = xtask(&[
+        "reproduce-figures",
+        "--quick",
+        "--figure",
+        "lunar-lander",
+        "--out",
+        out_s,
+        "--jobs",
+        "2",
+    ]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let report = std::fs::read_to_string(out.join("REPRODUCTION.md")).unwrap();
+    assert!(report.contains("QUICK RUN"), "the quick report is marked as such");
+    assert!(report.contains("Figure 3.8: LunarLander"), "{report}");
+    assert!(report.contains("| QE-DAgger, uniform |"), "{report}");
+    for panel in ["reward", "reward-zoom"] {
+        let svg = std::fs::read_to_string(out.join(format!("figures/lunar-lander-{panel}.svg"))).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("QE-DAgger, uniform"), "{panel}");
+    }
+    let before = records(&out);
+    assert!(before.lines().count() > 10);
+
+    let again = xtask(&[
+        "reproduce-figures",
+        "--quick",
+        "--figure",
+        "lunar-lander",
+        "--out",
+        out_s,
+    ]);
+    assert!(again.status.success(), "{}", stderr(&again));
+    assert!(
+        stderr(&again).contains("6 finished already, 0 to do"),
+        "{}",
+        stderr(&again)
+    );
+    assert_eq!(records(&out), before, "finished runs are not touched");
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn bad_input_fails_with_one_line_naming_the_problem() {
+    let unknown = xtask(&["reproduce-figures", "--figure", "lunar-landr", "--quick"]);
+    assert!(!unknown.status.success());
+    let e = stderr(&unknown);
+    assert!(
+        e.contains("unknown figure `lunar-landr`") && e.contains("fetch-reach"),
+        "{e}"
+    );
+    assert_eq!(e.trim().lines().count(), 1, "{e}");
+
+    let blocked = temp_dir("blocked");
+    std::fs::write(&blocked, b"a file, not a folder").unwrap();
+    let o = xtask(&[
+        "reproduce-figures",
+        "--quick",
+        "--figure",
+        "lunar-lander",
+        "--out",
+        blocked.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("cannot create the output folder"), "{}", stderr(&o));
+    assert_eq!(std::fs::read(&blocked).unwrap(), b"a file, not a folder");
+    std::fs::remove_file(&blocked).unwrap();
+
+    let shard = xtask(&["reproduce-figures", "--quick", "--shard", "3/2"]);
+    assert!(stderr(&shard).contains("--shard 3/2"), "{}", stderr(&shard));
+
+    let dir = temp_dir("badcfg");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("bad.json");
+    let good = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/experiments/lunar-lander/uniform.json"),
+    )
+    .unwrap();
+    std::fs::write(&cfg, good.replace("\"per_iteration\": 1", "\"per_iteration\": 0")).unwrap();
+    let o = xtask(&[
+        "run",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        dir.join("run").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("`budget.per_iteration` = 0"), "{}", stderr(&o));
+    assert!(!dir.join("run").exists(), "nothing is written for a bad config");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
