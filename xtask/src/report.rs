@@ -281,8 +281,8 @@ fn threshold_table(out: &mut String, t: &Threshold, methods: &[MethodRuns], expe
     );
     out.push_str("| method | mean curve | per seed: mean ± 95% CI (seeds that reached) | thesis | verdict |\n");
     out.push_str("| --- | --- | --- | --- | --- |\n");
-    for m in methods {
-        let r = reach(m, t.metric, level);
+    let reaches: Vec<Reach> = methods.iter().map(|m| reach(m, t.metric, level)).collect();
+    for (m, r) in methods.iter().zip(&reaches) {
         let ran_to = m.common_queries();
         let thesis = t.thesis.get(&m.method);
         let v = verdict(r.mean_curve, ran_to, thesis);
@@ -295,21 +295,20 @@ fn threshold_table(out: &mut String, t: &Threshold, methods: &[MethodRuns], expe
             m.label,
             r.mean_curve
                 .map_or_else(|| format!("not reached by {}", fmt_q(ran_to)), fmt_q),
-            per_seed_cell(&r),
+            per_seed_cell(r),
             thesis_cell(thesis),
             v
         );
     }
     // The thesis's central claim: every QE-DAgger variant needs fewer queries than DAgger.
-    if let Some(dagger) = methods.iter().find(|m| m.method == "dagger") {
-        let d = reach(dagger, t.metric, level).mean_curve;
-        let others: Vec<(String, Option<f64>)> = methods
-            .iter()
-            .filter(|m| m.method != "dagger")
-            .map(|m| (m.label.clone(), reach(m, t.metric, level).mean_curve))
+    if let Some(k) = methods.iter().position(|m| m.method == "dagger") {
+        let d = reaches[k].mean_curve;
+        let others: Vec<Option<f64>> = (0..methods.len())
+            .filter(|&i| i != k)
+            .map(|i| reaches[i].mean_curve)
             .collect();
         let (mut fewer, mut more, mut open) = (0, 0, 0);
-        for (_, q) in &others {
+        for q in &others {
             match (q, d) {
                 (Some(q), Some(d)) if *q < d => fewer += 1,
                 (Some(_), None) => fewer += 1,

@@ -234,7 +234,7 @@ pub fn run(
             return Ok(None);
         }
         if last_checkpoint.elapsed() >= checkpoint_every && !dagger.is_finished() {
-            save_checkpoint(&mut dagger, &config_json, dir)?;
+            save_checkpoint(&dagger, &config_json, dir)?;
             last_checkpoint = Instant::now();
         }
     }
@@ -250,9 +250,7 @@ pub fn run(
         final_eval_return: last.and_then(|r| r.eval_mean_return),
         final_eval_success: last.and_then(|r| r.eval_success_rate),
     };
-    let final_learner = dir.join("learner.bin");
-    dagger.learner().save(checkpoint::tmp_path(&final_learner))?;
-    std::fs::rename(checkpoint::tmp_path(&final_learner), &final_learner)?;
+    save_learner(dagger.learner(), &dir.join("learner.bin"))?;
     write_atomically(&done_path, serde_json::to_string_pretty(&summary)?.as_bytes())?;
     remove_checkpoints(dir, None)?;
     Ok(Some(summary))
@@ -260,22 +258,28 @@ pub fn run(
 
 type Dagger = QeDagger<il_envs::BoxedEnv, il_experts::BoxedExpert, NetLearner, BoxedSelector>;
 
-fn save_checkpoint(dagger: &mut Dagger, config_json: &str, dir: &Path) -> anyhow::Result<()> {
+fn save_checkpoint(dagger: &Dagger, config_json: &str, dir: &Path) -> anyhow::Result<()> {
     let state = dagger.state();
     let learner_file = format!("learner-{}.bin", state.iteration);
-    let learner_path = dir.join(&learner_file);
-    dagger.learner().save(checkpoint::tmp_path(&learner_path))?;
-    std::fs::rename(checkpoint::tmp_path(&learner_path), &learner_path)?;
-    let mut labelled = dagger.labelled().clone();
-    labelled.truncate_to_iteration(state.iteration);
+    save_learner(dagger.learner(), &dir.join(&learner_file))?;
+    // Checkpoints are taken between iterations, so the labelled set holds exactly the labels of
+    // the finished ones.
+    let labelled = dagger.labelled();
     let header = Header {
         config: config_json.to_string(),
         state,
         learner_file: learner_file.clone(),
         labels: labelled.len(),
     };
-    write_atomically(&dir.join("checkpoint.bin"), &checkpoint::encode(&header, &labelled))?;
+    write_atomically(&dir.join("checkpoint.bin"), &checkpoint::encode(&header, labelled))?;
     remove_checkpoints(dir, Some(&learner_file))
+}
+
+/// Saves `learner` at `path` through a temporary file and a rename, like [`write_atomically`].
+fn save_learner(learner: &NetLearner, path: &Path) -> anyhow::Result<()> {
+    let tmp = checkpoint::tmp_path(path);
+    learner.save(&tmp)?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} to {}", tmp.display(), path.display()))
 }
 
 /// Removes the checkpoint files of `dir`, but the learner file `keep`.

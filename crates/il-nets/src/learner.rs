@@ -421,6 +421,7 @@ impl NetLearner {
         passes: usize,
         rng: &mut SeededRng,
     ) -> Result<(Vec<f32>, Option<Vec<f32>>), NetsError> {
+        let _flush = crate::denormals::FlushDenormals::new();
         if states.is_empty() {
             return Err(NetsError::NoStates);
         }
@@ -467,7 +468,6 @@ impl NetLearner {
     /// Committee predictions: `committee_passes` dropout passes per state in one batched forward,
     /// masks drawn from `rng`.
     pub fn predict_committee(&self, states: &[&Observation], rng: &mut SeededRng) -> Result<Committee, NetsError> {
-        let _flush = crate::denormals::FlushDenormals::new();
         let t = self.config().committee_passes;
         let dims = self.params.out_dim();
         let (values, log_vars) = self.passes(states, t, rng)?;
@@ -484,7 +484,6 @@ impl NetLearner {
     /// The greedy action: from the deterministic net, or from the mean of `act_passes` dropout
     /// passes (their masks from a stream derived from the seed and the number of such calls).
     pub fn greedy(&mut self, obs: &Observation) -> Result<Action, NetsError> {
-        let _flush = crate::denormals::FlushDenormals::new();
         let passes = self.config().act_passes;
         let mean = if passes == 0 || matches!(self.config().dropout, DropoutConfig::None) {
             self.predict(&[obs])?.values
