@@ -4,7 +4,7 @@
 Reads one query per line on stdin, {"obs": [...], "expert_obs": [...]}, and answers one line on
 stdout, {"action": 2} (default, discrete) or {"action": [main, side]} (with --continuous).
 Standard library only. Arithmetic is rounded to float32 after every operation, as the original
-evaluates the heuristic on a float32 array, so the answers match il-experts' heuristic exactly.
+evaluates the heuristic on a float32 array, so the answers match il-envs' LunarLanderHeuristic exactly.
 
     cargo xtask expert-eval --env lunar-lander --episodes 5 --seed 0 \
         --expert-cmd "python3 examples/lunar_lander_expert.py"

@@ -1,11 +1,10 @@
 //! Helpers shared by the cross-crate tests: a tiny learner and ways to run the loop.
 
 use il_core::{
-    Action, IterationRecord, LabelledSet, Learner, LearnerError, LoopConfig, Observation, Policy, QeDagger, SeededRng,
-    Selector, UpdateStats,
+    Action, Check, IterationRecord, LabelledSet, Learner, LearnerError, LoopConfig, Observation, Policy, QeDagger,
+    SeededRng, Selector, UpdateStats,
 };
-use il_envs::PointMass;
-use il_experts::PointMassExpert;
+use il_envs::{PointMass, PointMassExpert};
 
 /// A 1-nearest-neighbour learner on PointMass's goal offset `(goal - position)`: the smallest
 /// learner that needs a few dozen well-placed labels to act like the expert. Before any data it

@@ -2,11 +2,10 @@
 //! gathered before it.
 
 use il_core::{
-    Action, Env, EnvError, Expert, ExpertError, Learner, LoopConfig, LoopError, Observation, Pick, Pool, QeDagger,
-    Query, Reset, SeededRng, SelectError, Selection, Selector, Space, Step,
+    Action, Check, Env, EnvError, Expert, ExpertError, Learner, LoopConfig, LoopError, Observation, Pick, Pool,
+    QeDagger, Query, Reset, SeededRng, SelectError, Selection, Selector, Space, Step,
 };
-use il_envs::PointMass;
-use il_experts::PointMassExpert;
+use il_envs::{PointMass, PointMassExpert};
 use il_select::Uniform;
 
 use crate::common::OffsetNearestNeighbour;
@@ -128,20 +127,21 @@ fn a_nan_observation_names_the_value_and_the_step() {
     assert_eq!(run.state().total_queries, 5);
 }
 
-#[test]
-fn a_failing_expert_keeps_the_labels_gathered_before() {
-    let expert = Flaky {
-        answers: 30,
-        nonsense: false,
-    };
-    let mut run = QeDagger::new(
+/// A QE-DAgger run (uniform, B = 1) on PointMass whose expert is `Flaky`.
+fn flaky_run(answers: usize, nonsense: bool) -> QeDagger<PointMass, Flaky, OffsetNearestNeighbour, Uniform> {
+    QeDagger::new(
         config(),
         1,
         PointMass::discrete(),
-        expert,
+        Flaky { answers, nonsense },
         OffsetNearestNeighbour::default(),
         Uniform,
-    );
+    )
+}
+
+#[test]
+fn a_failing_expert_keeps_the_labels_gathered_before() {
+    let mut run = flaky_run(30, false);
     let mut finished = 0;
     let err = loop {
         match run.iterate() {
@@ -158,18 +158,7 @@ fn a_failing_expert_keeps_the_labels_gathered_before() {
 
 #[test]
 fn an_expert_answering_outside_the_action_space_is_reported() {
-    let expert = Flaky {
-        answers: 3,
-        nonsense: true,
-    };
-    let mut run = QeDagger::new(
-        config(),
-        1,
-        PointMass::discrete(),
-        expert,
-        OffsetNearestNeighbour::default(),
-        Uniform,
-    );
+    let mut run = flaky_run(3, true);
     let err = run.iterate().unwrap_err();
     assert!(matches!(err, LoopError::BadLabel { .. }), "{err:?}");
     let msg = err.to_string();

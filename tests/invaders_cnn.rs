@@ -3,9 +3,14 @@
 
 use il_core::rand::SeedableRng;
 use il_core::{Action, Driver, Env, Expert, LabelledSet, Observation, Policy, Query, SeededRng};
-use il_envs::Invaders;
-use il_experts::InvadersExpert;
+use il_envs::{Invaders, InvadersExpert};
 use il_nets::{NetConfig, NetLearner};
+
+/// A learner of the thesis's experiments, as `data/experiments` defines it: the defaults of figure
+/// `figure`, with method `method`'s overrides when given.
+fn experiment_learner(figure: &str, method: Option<&str>) -> NetConfig {
+    serde_json::from_value(il_experiments::learner(figure, method).unwrap()).unwrap()
+}
 
 /// Every 6th state of an expert-played episode (and the expert's label), `n` of them.
 fn expert_states(n: usize) -> Vec<(Observation, Action)> {
@@ -47,7 +52,8 @@ fn the_invaders_cnn_fits_expert_labels_of_stacked_frames() {
     for (o, a) in &data {
         set.push(o.clone(), a.clone(), Driver::Expert, 0);
     }
-    let mut learner = NetLearner::new(NetConfig::invaders(), 3).unwrap();
+    // DAgger's learner: the figure's CNN, trained for all its epochs every update.
+    let mut learner = NetLearner::new(experiment_learner("invaders-pixels", Some("dagger")), 3).unwrap();
     let mut rng = SeededRng::seed_from_u64(4);
     let before = accuracy(&mut learner, &data);
     let first = learner.train(&set, &mut rng).unwrap().loss.unwrap();

@@ -1,7 +1,7 @@
 //! The loop end to end on PointMass: QE-DAgger needs far fewer queries than DAgger, and a run is
 //! a function of its seed.
 
-use il_core::{BudgetSchedule, LoopConfig, QeDagger};
+use il_core::{BudgetSchedule, Check, LoopConfig, QeDagger};
 use il_select::{All, Uniform};
 
 use crate::common::{OffsetNearestNeighbour, point_mass_run, without_wall_time};
@@ -103,7 +103,7 @@ fn a_resumed_run_continues_exactly_like_an_uninterrupted_one() {
         config(20).check().unwrap(),
         5,
         il_envs::PointMass::discrete(),
-        il_experts::PointMassExpert::Discrete,
+        il_envs::PointMassExpert::Discrete,
         learner,
         Uniform,
     )

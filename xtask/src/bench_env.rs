@@ -55,9 +55,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.steps == 0 {
         bail!("--steps must be at least 1, got 0");
     }
-    let mut env = il_envs::make_env(&args.env)?;
+    let task = il_envs::task(&args.env)?;
+    let mut env = task.env();
     let mut expert = match args.policy {
-        Policy::Expert => Some(il_experts::make_expert(&args.env)?),
+        Policy::Expert => Some(task.expert()),
         Policy::Random => None,
     };
     let space = env.action_space().clone();

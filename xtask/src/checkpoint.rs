@@ -1,18 +1,22 @@
-//! A run's checkpoint: loop counters and labelled set in one binary file, written atomically,
-//! next to the learner file it names, so a killed run resumes exactly where it was saved.
+//! The binary format of a run's checkpoint: loop counters and labelled set in one file, next to
+//! the learner file it names, so a killed run resumes exactly where it was saved.
 //!
-//! Layout of `checkpoint.bin`: the marker line, then a length-prefixed JSON header
-//! ([`Header`]), then one record per label: iteration (u32), driver (u8), action (tag u8 then a
-//! u32 or a u32 count of f32s), observation (u32 rank, u32 dims, tag u8, then f32 values or u8
-//! frames). Little-endian throughout.
+//! Layout of `checkpoint.bin`: the marker line (which carries the format version), then a
+//! length-prefixed JSON header ([`Header`]), then one record per label: iteration (u32), driver
+//! (u8), action (tag u8 then a u32 or a u32 count of f32s), observation (u32 rank, u32 dims, tag
+//! u8, then f32 values or u8 frames), and last the CRC-32 of everything before it. Little-endian
+//! throughout. A file of another version, cut short, or whose checksum does not match is an
+//! error naming the file, never a labelled set read from garbage.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{Context, bail};
 use il_core::{Action, Driver, LabelledSet, LoopState, Observation};
 use serde::{Deserialize, Serialize};
 
-const MAGIC: &[u8] = b"qe-dagger checkpoint v1\n";
+const MAGIC: &[u8] = b"qe-dagger checkpoint v2\n";
+/// The marker of every version: `qe-dagger checkpoint v<N>\n`.
+const MAGIC_PREFIX: &[u8] = b"qe-dagger checkpoint v";
 
 /// What the checkpoint says besides the labels.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -25,21 +29,6 @@ pub struct Header {
     pub learner_file: String,
     /// Number of labels that follow.
     pub labels: usize,
-}
-
-/// Writes `bytes` to `path` through a temporary file and a rename, so a reader sees the old file
-/// or the new one, never a part.
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let tmp = tmp_path(path);
-    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} to {}", tmp.display(), path.display()))
-}
-
-/// `path` with `.tmp` appended.
-pub fn tmp_path(path: &Path) -> PathBuf {
-    let mut name = path.as_os_str().to_owned();
-    name.push(".tmp");
-    PathBuf::from(name)
 }
 
 /// Encodes the checkpoint.
@@ -86,6 +75,8 @@ pub fn encode(header: &Header, labelled: &LabelledSet) -> Vec<u8> {
             (None, None) => unreachable!("an observation is f32 values or u8 frames"),
         }
     }
+    let crc = crc32fast::hash(&out);
+    out.extend(crc.to_le_bytes());
     out
 }
 
@@ -121,8 +112,26 @@ impl<'a> Reader<'a> {
 /// Decodes a checkpoint written by [`encode`].
 pub fn decode(path: &Path, bytes: &[u8]) -> anyhow::Result<(Header, LabelledSet)> {
     let bad = |what: &str| anyhow::anyhow!("{}: not a valid checkpoint ({what})", path.display());
-    let rest = bytes.strip_prefix(MAGIC).ok_or_else(|| bad("no marker"))?;
-    let mut r = Reader { bytes: rest, path };
+    let Some(rest) = bytes.strip_prefix(MAGIC) else {
+        return Err(match bytes.strip_prefix(MAGIC_PREFIX) {
+            Some(v) => bad(&format!(
+                "format v{}, this build reads v2",
+                String::from_utf8_lossy(v.split(|&b| b == b'\n').next().unwrap_or_default())
+            )),
+            None => bad("no marker"),
+        });
+    };
+    if rest.len() < 4 {
+        bail!("{}: the checkpoint is cut short", path.display());
+    }
+    let (body, crc) = bytes.split_at(bytes.len() - 4);
+    if crc32fast::hash(body).to_le_bytes() != crc {
+        return Err(bad("its checksum does not match: the file is corrupt or cut short"));
+    }
+    let mut r = Reader {
+        bytes: &rest[..rest.len() - 4],
+        path,
+    };
     let len = u64::from_le_bytes(r.take(8)?.try_into()?) as usize;
     let header: Header = serde_json::from_slice(r.take(len)?).map_err(|_| bad("bad header"))?;
     let mut labelled = LabelledSet::new();
@@ -143,11 +152,16 @@ pub fn decode(path: &Path, bytes: &[u8]) -> anyhow::Result<(Header, LabelledSet)
         };
         let rank = r.u32()?;
         let shape = (0..rank).map(|_| r.u32()).collect::<anyhow::Result<Vec<_>>>()?;
-        let size: usize = shape.iter().product();
+        let size = shape
+            .iter()
+            .try_fold(1usize, |a, &d| a.checked_mul(d))
+            .ok_or_else(|| bad("observation shape overflows"))?;
         let obs = match r.u8()? {
             0 => Observation::new(r.f32s(size)?, shape).map_err(|_| bad("bad observation"))?,
             1 if rank == 3 => {
-                let frame = shape[1] * shape[2];
+                let frame = shape[1]
+                    .checked_mul(shape[2])
+                    .ok_or_else(|| bad("frame size overflows"))?;
                 let frames = (0..shape[0])
                     .map(|_| r.take(frame).map(std::sync::Arc::from))
                     .collect::<anyhow::Result<Vec<_>>>()?;
@@ -212,6 +226,16 @@ mod tests {
         let e = decode(Path::new("c.bin"), &bytes[..bytes.len() - 3])
             .unwrap_err()
             .to_string();
-        assert!(e.contains("c.bin") && e.contains("cut short"), "{e}");
+        assert!(e.contains("c.bin") && e.contains("checksum"), "{e}");
+        for at in [MAGIC.len() + 3, bytes.len() / 2, bytes.len() - 1] {
+            let mut flipped = bytes.clone();
+            flipped[at] ^= 0x10;
+            let e = decode(Path::new("c.bin"), &flipped).unwrap_err().to_string();
+            assert!(e.contains("c.bin") && e.contains("checksum"), "byte {at}: {e}");
+        }
+        let mut old = bytes.clone();
+        old[MAGIC.len() - 2] = b'1';
+        let e = decode(Path::new("c.bin"), &old).unwrap_err().to_string();
+        assert!(e.contains("format v1, this build reads v2"), "{e}");
     }
 }

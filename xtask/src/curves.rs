@@ -128,6 +128,28 @@ pub fn first_reaching(s: &[(f64, f64)], level: f64) -> Option<f64> {
     s.iter().find(|p| p.1 >= level - 1e-9).map(|p| p.0)
 }
 
+/// A record with the fields the curves read, for tests.
+#[cfg(test)]
+pub fn record(iteration: usize, total_queries: u64, eval: Option<f64>, train_return: f64) -> IterationRecord {
+    IterationRecord {
+        iteration,
+        total_queries,
+        queries: 1,
+        labelled: 0,
+        beta: 0.0,
+        budget: 1,
+        train_return,
+        train_steps: 0,
+        train_success: None,
+        eval_mean_return: eval,
+        eval_success_rate: None,
+        eval_mean_length: None,
+        mean_utility: None,
+        train_loss: None,
+        wall_seconds: 0.0,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -175,23 +197,7 @@ mod tests {
         let records: Vec<IterationRecord> = [10.0, 30.0, 50.0]
             .iter()
             .enumerate()
-            .map(|(i, &r)| IterationRecord {
-                iteration: i + 1,
-                total_queries: 100 * (i as u64 + 1),
-                queries: 100,
-                labelled: 0,
-                beta: 0.0,
-                budget: 1,
-                train_return: 0.0,
-                train_steps: 0,
-                train_success: None,
-                eval_mean_return: Some(r),
-                eval_success_rate: None,
-                eval_mean_length: None,
-                mean_utility: None,
-                train_loss: None,
-                wall_seconds: 0.0,
-            })
+            .map(|(i, &r)| record(i + 1, 100 * (i as u64 + 1), Some(r), 0.0))
             .collect();
         let s = series(&records, Metric::EvalReturn, XAxis::Queries, 2);
         assert_eq!(s, vec![(100.0, 10.0), (200.0, 20.0), (300.0, 40.0)]);

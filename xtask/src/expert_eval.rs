@@ -3,9 +3,11 @@
 use std::time::{Duration, Instant};
 
 use anyhow::bail;
-use il_core::{EpisodeLimits, Expert, LoopError, run_episode};
-use il_experts::{BoxedExpert, Counting, ExternalExpert, ExternalExpertOptions};
+use il_core::EpisodeLimits;
+use il_envs::BoxedExpert;
+use il_experts::{Counting, ExternalExpert, ExternalExpertOptions};
 
+use crate::experts::{ExpertEpisodes, run_expert_episodes};
 use crate::stats::{mean, median, share_at_least};
 
 /// The built-in experts `--expert` can name.
@@ -56,7 +58,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if !(args.timeout.is_finite() && args.timeout > 0.0) {
         bail!("--timeout must be a positive number of seconds, got {}", args.timeout);
     }
-    let mut env = il_envs::make_env(&args.env)?;
+    let task = il_envs::task(&args.env)?;
+    let mut env = task.env();
     let (expert, expert_name): (BoxedExpert, String) = match &args.expert_cmd {
         Some(cmd) => {
             let options = ExternalExpertOptions {
@@ -67,34 +70,33 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 format!("external `{cmd}`"),
             )
         }
-        None => (il_experts::make_expert(&args.env)?, "heuristic".to_string()),
+        None => (task.expert(), "heuristic".to_string()),
     };
     let mut expert = Counting::new(expert);
     let start = Instant::now();
-    let (mut returns, mut lengths, mut successes, mut terminated) = (vec![], vec![], vec![], vec![]);
-    for i in 0..args.episodes {
-        let seed = args.seed + i;
-        let context = format!("episode {i} (seed {seed})");
-        let episode = run_episode(&mut env, seed, EpisodeLimits::default(), &context, |view| {
-            expert.label(view.query()).map_err(|source| LoopError::Expert {
-                context: format!("{context}, step {}", view.step),
-                source,
-            })
-        })
-        // LoopError's message already names its cause: a fresh message keeps the line short.
-        .map_err(|e| anyhow::anyhow!("expert-eval of {expert_name} on `{}` failed: {e}", args.env))?;
-        returns.push(episode.total_reward);
-        lengths.push(episode.length);
-        successes.push(episode.success.unwrap_or(false));
-        terminated.push(episode.terminated);
-    }
+    let episodes = run_expert_episodes(
+        env.as_mut(),
+        &mut expert,
+        args.seed,
+        args.episodes,
+        EpisodeLimits::default(),
+    )
+    // LoopError's message already names its cause: a fresh message keeps the line short.
+    .map_err(|e| anyhow::anyhow!("expert-eval of {expert_name} on `{}` failed: {e}", args.env))?;
+    let ExpertEpisodes {
+        returns,
+        lengths,
+        terminated,
+        ..
+    } = &episodes;
+    let successes: Vec<bool> = episodes.successes.iter().map(|s| s.unwrap_or(false)).collect();
     let wall = start.elapsed().as_secs_f64();
-    let success_rate = successes.iter().filter(|&&s| s).count() as f64 / successes.len() as f64;
+    let success_rate = episodes.success_rate();
     let lengths_f: Vec<f64> = lengths.iter().map(|&l| l as f64).collect();
     let summary = Summary {
-        mean_return: mean(&returns),
-        median_return: median(&returns),
-        share_200: share_at_least(&returns, 200.0),
+        mean_return: mean(returns),
+        median_return: median(returns),
+        share_200: share_at_least(returns, 200.0),
         success_rate,
         mean_length: mean(&lengths_f),
     };

@@ -1,17 +1,24 @@
 //! `cargo xtask`: the qe-dagger orchestrator (experiments, evaluations, benches), after matklad's
-//! cargo-xtask pattern. Each subcommand lives in its own module with an `Args` struct and a `run`.
+//! cargo-xtask pattern. Each subcommand lives in its own module with an `Args` struct and a `run`;
+//! ARCHITECTURE.md maps the other modules.
 
 mod bench_env;
 mod checkpoint;
+mod compare;
 mod curves;
 mod experiment;
 mod expert_eval;
+mod experts;
+mod files;
+mod plan;
 mod plot;
 mod render;
 mod report;
 mod reproduce;
+mod results;
 mod runner;
 mod stats;
+mod workers;
 
 use std::path::PathBuf;
 

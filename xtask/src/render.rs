@@ -7,8 +7,10 @@ use std::path::PathBuf;
 
 use anyhow::{Context, bail};
 use il_core::{Env, Expert, Query};
-use il_envs::invaders::game::{HEIGHT, WIDTH};
-use il_envs::invaders::{Invaders, ObsKind, render};
+use il_envs::{Invaders, ObsKind};
+
+const WIDTH: usize = Invaders::NATIVE_WIDTH;
+const HEIGHT: usize = Invaders::NATIVE_HEIGHT;
 
 /// Environments this command can draw.
 const RENDERABLE: &[&str] = &["invaders", "invaders-state"];
@@ -40,7 +42,7 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     if !RENDERABLE.contains(&args.env.as_str()) {
         // An unknown name gets the registry's message; a known one without a renderer says so.
-        il_envs::make_env(&args.env)?;
+        il_envs::task(&args.env)?;
         bail!(
             "environment `{}` has no renderer; renderable environments: {}",
             args.env,
@@ -64,7 +66,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     // The state variant draws nothing while it plays, so it is the faster of the two.
     let mut env = Invaders::new(ObsKind::State);
-    let mut expert = il_experts::make_expert(&args.env)?;
+    let mut expert = il_envs::task(&args.env)?.expert();
     let reset = env
         .reset(args.seed)
         .with_context(|| format!("reset with seed {}", args.seed))?;
@@ -123,7 +125,7 @@ fn upscale(frame: &[u8], scale: usize) -> Vec<u8> {
 
 /// The display colours of all 256 gray levels, as a flat RGB palette.
 fn palette() -> Vec<u8> {
-    (0..=255u8).flat_map(render::colour).collect()
+    (0..=255u8).flat_map(Invaders::colour).collect()
 }
 
 /// One GIF frame per image; the frame's gray levels are the palette indices.
@@ -157,7 +159,7 @@ fn write_png(out: impl std::io::Write, images: &[Vec<u8>], scale: usize) -> anyh
         let big = upscale(image, scale);
         for y in 0..fh {
             for x in 0..fw {
-                let c = render::colour(big[y * fw + x]);
+                let c = Invaders::colour(big[y * fw + x]);
                 let i = ((y0 + y) * w + x0 + x) * 3;
                 rgb[i..i + 3].copy_from_slice(&c);
             }

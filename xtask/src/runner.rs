@@ -1,47 +1,22 @@
-//! One seeded run of a run config in its own folder, with records written as they come,
-//! periodic checkpoints, and an exact resume; also `cargo xtask run`.
+//! One seeded run of a checked run config in its own folder (see `results.rs` for what it
+//! holds), with records written as they come, periodic checkpoints and an exact resume; also
+//! `cargo xtask run`.
 //!
-//! A run folder holds `config.json` (the config as run), `records.jsonl` (one
-//! [`IterationRecord`] per line, appended and flushed after every iteration), `checkpoint.bin`
-//! with the `learner-<iteration>.bin` it names (while the run is unfinished), and at the end
-//! `done.json` and `learner.bin` (the final policy). A rerun of a finished run does nothing; a
-//! rerun of an unfinished one continues from its checkpoint and writes what an uninterrupted run
-//! would have written (wall times aside).
+//! A rerun of a finished run does nothing; a rerun of an unfinished one continues from its
+//! checkpoint and writes what an uninterrupted run would have written (wall times aside).
 
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use il_core::{
-    IterationRecord, Learner, LoopParams, Pool, QeDagger, SeedStreams, SeededRng, SelectError, Selection, Selector,
-    Stream,
-};
+use il_core::{IterationRecord, QeDagger, SeedStreams, Stream};
 use il_nets::NetLearner;
-use il_select::{BoxedSelector, SelectorConfig, Utility};
-use serde::{Deserialize, Serialize};
 
-use crate::checkpoint::{self, Header, write_atomically};
-use crate::experiment::{RunConfig, read_json};
-
-/// What `done.json` says about a finished run.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Summary {
-    /// The run config's label.
-    pub label: String,
-    /// The seed.
-    pub seed: u64,
-    /// Iterations run.
-    pub iterations: usize,
-    /// Expert queries made.
-    pub total_queries: u64,
-    /// Wall seconds of the run, resumes included.
-    pub wall_seconds: f64,
-    /// The last evaluation's mean return.
-    pub final_eval_return: Option<f64>,
-    /// The last evaluation's success rate.
-    pub final_eval_success: Option<f64>,
-}
+use crate::checkpoint::{self, Header};
+use crate::experiment::{CheckedRun, RunConfig};
+use crate::files::write_atomically;
+use crate::results::{RunDir, Summary, save_learner};
 
 /// Where a run stands, for progress bars.
 #[derive(Clone, Copy, Debug)]
@@ -61,148 +36,69 @@ pub fn learner_seed(seed: u64) -> u64 {
     SeedStreams::new(seed).seed(Stream::User(0), 0, 0)
 }
 
-/// Reads a run's records (complete lines only; a line cut short by a kill is dropped).
-pub fn read_records(path: &Path) -> anyhow::Result<Vec<IterationRecord>> {
-    Ok(read_record_lines(path)?.into_iter().map(|(r, _)| r).collect())
-}
-
-/// The records with their lines as written (a parsed float is not always re-printed the same, so
-/// a resume copies kept lines verbatim).
-fn read_record_lines(path: &Path) -> anyhow::Result<Vec<(IterationRecord, String)>> {
-    let text = match std::fs::read_to_string(path) {
-        Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
-    };
-    let mut records = Vec::new();
-    for line in text.split_inclusive('\n') {
-        if !line.ends_with('\n') {
-            break;
-        }
-        let r: IterationRecord = serde_json::from_str(line.trim_end())
-            .with_context(|| format!("{}: line {} is not a record", path.display(), records.len() + 1))?;
-        records.push((r, line.to_string()));
-    }
-    Ok(records)
-}
-
-/// Whether the run in `dir` has finished.
-pub fn is_done(dir: &Path) -> bool {
-    dir.join("done.json").is_file()
-}
-
-/// Wraps a selector without utilities so that its picks are scored by a utility (Fig. 3.9b).
-struct Scored {
-    inner: BoxedSelector,
-    utility: Box<dyn Utility + Send>,
-}
-
-impl Selector for Scored {
-    fn name(&self) -> &str {
-        self.inner.name()
-    }
-
-    fn select(
-        &mut self,
-        pool: &Pool,
-        learner: &mut dyn Learner,
-        budget: usize,
-        rng: &mut SeededRng,
-    ) -> Result<Selection, SelectError> {
-        let mut selection = self.inner.select(pool, learner, budget, rng)?;
-        let picked = selection.indices();
-        if !picked.is_empty() && selection.picks.iter().all(|p| p.utility.is_none()) {
-            let utilities = self.utility.utilities(pool, &picked, learner, rng)?;
-            for (pick, u) in selection.picks.iter_mut().zip(utilities) {
-                pick.utility = Some(u);
-            }
-        }
-        Ok(selection)
-    }
-
-    fn labels_everything(&self) -> bool {
-        self.inner.labels_everything()
-    }
-}
-
-/// The utility a `score_with` config names.
-pub fn build_utility(config: &SelectorConfig) -> anyhow::Result<Box<dyn Utility + Send>> {
-    match config {
-        SelectorConfig::Qbc { measure } => Ok(Box::new(il_select::Qbc::new(*measure))),
-        SelectorConfig::Uncertainty { rule } => Ok(Box::new(il_select::Uncertainty::new(*rule))),
-        other => bail!(
-            "`score_with.name` = \"{}\": scoring supports qbc and uncertainty",
-            other.name()
-        ),
-    }
-}
-
-fn build_selector(config: &RunConfig) -> anyhow::Result<BoxedSelector> {
-    let inner = il_select::build(&config.selector).context("`selector`")?;
-    Ok(match &config.score_with {
-        Some(score) => Box::new(Scored {
-            inner,
-            utility: build_utility(score)?,
-        }),
-        None => inner,
-    })
-}
-
-/// Runs (or resumes, or skips if finished) seed `seed` of `config` in `dir`.
+/// Runs (or resumes, or skips if finished) seed `seed` of `run` in `dir`.
 ///
 /// `checkpoint_every` is how often the checkpoint is rewritten; a kill loses at most that much
 /// work. `on_progress` is called after every iteration, once its record is written; returning
-/// `false` stops the run there as a kill would (no checkpoint), and `run` returns `Ok(None)`.
+/// `false` stops the run there as a kill would (no checkpoint), and `run` returns
+/// [`Outcome::Stopped`]. A run another process is running (it holds the folder's lock) is left
+/// to it: [`Outcome::Busy`]. A checkpoint that cannot be read (corrupt, cut short, from another
+/// format) is reported by name and moved aside, and the run starts again from the beginning.
 pub fn run(
-    config: &RunConfig,
-    params: &LoopParams,
+    run: &CheckedRun,
     seed: u64,
-    dir: &Path,
+    dir: &RunDir,
     checkpoint_every: Duration,
     on_progress: &mut dyn FnMut(&Progress) -> bool,
-) -> anyhow::Result<Option<Summary>> {
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let config_json = serde_json::to_string_pretty(config)?;
-    let config_path = dir.join("config.json");
+) -> anyhow::Result<Outcome> {
+    let path = dir.path();
+    let lock = match dir.try_lock()? {
+        Ok(lock) => lock,
+        Err(holder) => return Ok(Outcome::Busy(holder)),
+    };
+    dir.remove_stale_temporaries(&lock)?;
+    let config_json = serde_json::to_string_pretty(run.config())?;
+    let config_path = dir.config_path();
     match std::fs::read_to_string(&config_path) {
         Ok(old) if old != config_json => bail!(
             "{} holds a run of a different config; give another --out or remove that folder",
-            dir.display()
+            path.display()
         ),
         Ok(_) => {}
         Err(_) => write_atomically(&config_path, config_json.as_bytes())?,
     }
-    let done_path = dir.join("done.json");
-    if done_path.is_file() {
-        return read_json(&done_path).map(Some);
+    if dir.is_done() {
+        return dir.summary().map(Outcome::Finished);
     }
 
-    let env = il_envs::make_env(&config.env)?;
-    let expert = il_experts::make_expert(&config.env)?;
-    let selector = build_selector(config)?;
-    let checkpoint_path = dir.join("checkpoint.bin");
-    let records_path = dir.join("records.jsonl");
-
-    let (learner, resume) = if checkpoint_path.is_file() {
-        let bytes =
-            std::fs::read(&checkpoint_path).with_context(|| format!("cannot read {}", checkpoint_path.display()))?;
-        let (header, labelled) = checkpoint::decode(&checkpoint_path, &bytes)?;
-        if header.config != config_json {
-            bail!("{} was made with a different config", checkpoint_path.display());
+    let parts = run.parts()?;
+    let checkpoint_path = dir.checkpoint_path();
+    let resume = match read_checkpoint(dir, &config_json) {
+        Ok(resume) => resume,
+        Err(e) => {
+            let aside = path.join("checkpoint.bin.unreadable");
+            std::fs::rename(&checkpoint_path, &aside)
+                .with_context(|| format!("cannot move {} aside", checkpoint_path.display()))?;
+            eprintln!(
+                "warning: {e:#}; moved it to {} and starting the run again from the beginning",
+                aside.display()
+            );
+            None
         }
-        let learner = NetLearner::load(dir.join(&header.learner_file))?;
-        (learner, Some((header.state, labelled)))
-    } else {
-        (NetLearner::new(config.learner.clone(), learner_seed(seed))?, None)
+    };
+    let (learner, resume) = match resume {
+        Some((learner, state, labelled)) => (learner, Some((state, labelled))),
+        None => (run.new_learner(learner_seed(seed)), None),
     };
     let done_iterations = resume.as_ref().map_or(0, |(s, _)| s.iteration);
-    let mut lines = read_record_lines(&records_path)?;
+    let mut lines = dir.record_lines()?;
     lines.retain(|(r, _)| r.iteration <= done_iterations);
     let text: String = lines.iter().map(|(_, line)| line.as_str()).collect();
+    let records_path = dir.records_path();
     write_atomically(&records_path, text.as_bytes())?;
-    let mut records: Vec<IterationRecord> = lines.into_iter().map(|(r, _)| r).collect();
 
-    let mut dagger = QeDagger::new(params.clone(), seed, env, expert, learner, selector);
+    let params = run.params();
+    let mut dagger = QeDagger::new(params.clone(), seed, parts.env, parts.expert, learner, parts.selector);
     if let Some((state, labelled)) = resume {
         dagger = dagger.resume(state, labelled);
     }
@@ -211,57 +107,96 @@ pub fn run(
         .open(&records_path)
         .with_context(|| format!("cannot open {}", records_path.display()))?;
     let mut last_checkpoint = Instant::now();
-    let mut last_eval = records.iter().rev().find_map(|r| r.eval_mean_return);
+    let mut last_evaluated: Option<IterationRecord> = lines
+        .into_iter()
+        .rev()
+        .map(|(r, _)| r)
+        .find(|r| r.eval_mean_return.is_some());
     let limit_fraction = |r: &IterationRecord| {
         let by_iterations = r.iteration as f64 / params.iterations as f64;
         let by_queries = params.max_queries.map_or(0.0, |m| r.total_queries as f64 / m as f64);
         by_iterations.max(by_queries).min(1.0)
     };
     while !dagger.is_finished() {
-        let record = dagger.iterate().with_context(|| format!("run {}", dir.display()))?;
+        let record = dagger.iterate().with_context(|| format!("run {}", path.display()))?;
         out.write_all((record.to_json_line() + "\n").as_bytes())
             .and_then(|()| out.flush())
             .with_context(|| format!("cannot append to {}", records_path.display()))?;
-        last_eval = record.eval_mean_return.or(last_eval);
+        let (fraction, iteration, total_queries) = (limit_fraction(&record), record.iteration, record.total_queries);
+        if record.eval_mean_return.is_some() {
+            last_evaluated = Some(record);
+        }
         let go_on = on_progress(&Progress {
-            fraction: limit_fraction(&record),
-            iteration: record.iteration,
-            total_queries: record.total_queries,
-            last_eval,
+            fraction,
+            iteration,
+            total_queries,
+            last_eval: last_evaluated.as_ref().and_then(|r| r.eval_mean_return),
         });
-        records.push(record);
         if !go_on {
-            return Ok(None);
+            return Ok(Outcome::Stopped);
         }
         if last_checkpoint.elapsed() >= checkpoint_every && !dagger.is_finished() {
+            // The records the checkpoint covers reach the disk before it does.
+            out.sync_data()
+                .with_context(|| format!("cannot flush {}", records_path.display()))?;
             save_checkpoint(&dagger, &config_json, dir)?;
             last_checkpoint = Instant::now();
         }
     }
 
     let state = dagger.state();
-    let last = records.iter().rev().find(|r| r.eval_mean_return.is_some());
     let summary = Summary {
-        label: config.label.clone(),
+        label: run.config().label.clone(),
         seed,
         iterations: state.iteration,
         total_queries: state.total_queries,
         wall_seconds: state.elapsed_seconds,
-        final_eval_return: last.and_then(|r| r.eval_mean_return),
-        final_eval_success: last.and_then(|r| r.eval_success_rate),
+        final_eval_return: last_evaluated.as_ref().and_then(|r| r.eval_mean_return),
+        final_eval_success: last_evaluated.as_ref().and_then(|r| r.eval_success_rate),
     };
-    save_learner(dagger.learner(), &dir.join("learner.bin"))?;
-    write_atomically(&done_path, serde_json::to_string_pretty(&summary)?.as_bytes())?;
-    remove_checkpoints(dir, None)?;
-    Ok(Some(summary))
+    out.sync_data()
+        .with_context(|| format!("cannot flush {}", records_path.display()))?;
+    dir.finish(dagger.learner(), &summary)?;
+    Ok(Outcome::Finished(summary))
 }
 
-type Dagger = QeDagger<il_envs::BoxedEnv, il_experts::BoxedExpert, NetLearner, BoxedSelector>;
+/// How a call of [`run`] ended.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Outcome {
+    /// The run is finished (now or before).
+    Finished(Summary),
+    /// `on_progress` stopped it.
+    Stopped,
+    /// Another process holds the run's lock; the message says which.
+    Busy(String),
+}
 
-fn save_checkpoint(dagger: &Dagger, config_json: &str, dir: &Path) -> anyhow::Result<()> {
+/// The learner, loop state and labels of the run's checkpoint, if it has one; an error if it
+/// has one that cannot be trusted.
+fn read_checkpoint(
+    dir: &RunDir,
+    config_json: &str,
+) -> anyhow::Result<Option<(NetLearner, il_core::LoopState, il_core::LabelledSet)>> {
+    let checkpoint_path = dir.checkpoint_path();
+    if !checkpoint_path.is_file() {
+        return Ok(None);
+    }
+    let bytes =
+        std::fs::read(&checkpoint_path).with_context(|| format!("cannot read {}", checkpoint_path.display()))?;
+    let (header, labelled) = checkpoint::decode(&checkpoint_path, &bytes)?;
+    if header.config != config_json {
+        bail!("{} was made with a different config", checkpoint_path.display());
+    }
+    let learner = NetLearner::load(dir.path().join(&header.learner_file))?;
+    Ok(Some((learner, header.state, labelled)))
+}
+
+type Dagger = QeDagger<il_envs::BoxedEnv, il_envs::BoxedExpert, NetLearner, il_select::BoxedSelector>;
+
+fn save_checkpoint(dagger: &Dagger, config_json: &str, dir: &RunDir) -> anyhow::Result<()> {
     let state = dagger.state();
-    let learner_file = format!("learner-{}.bin", state.iteration);
-    save_learner(dagger.learner(), &dir.join(&learner_file))?;
+    let learner_file = RunDir::checkpoint_learner_name(state.iteration);
+    save_learner(dagger.learner(), &dir.path().join(&learner_file))?;
     // Checkpoints are taken between iterations, so the labelled set holds exactly the labels of
     // the finished ones.
     let labelled = dagger.labelled();
@@ -271,30 +206,8 @@ fn save_checkpoint(dagger: &Dagger, config_json: &str, dir: &Path) -> anyhow::Re
         learner_file: learner_file.clone(),
         labels: labelled.len(),
     };
-    write_atomically(&dir.join("checkpoint.bin"), &checkpoint::encode(&header, labelled))?;
-    remove_checkpoints(dir, Some(&learner_file))
-}
-
-/// Saves `learner` at `path` through a temporary file and a rename, like [`write_atomically`].
-fn save_learner(learner: &NetLearner, path: &Path) -> anyhow::Result<()> {
-    let tmp = checkpoint::tmp_path(path);
-    learner.save(&tmp)?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} to {}", tmp.display(), path.display()))
-}
-
-/// Removes the checkpoint files of `dir`, but the learner file `keep`.
-fn remove_checkpoints(dir: &Path, keep: Option<&str>) -> anyhow::Result<()> {
-    if keep.is_none() {
-        let _ = std::fs::remove_file(dir.join("checkpoint.bin"));
-    }
-    for entry in std::fs::read_dir(dir)? {
-        let name = entry?.file_name();
-        let name = name.to_string_lossy();
-        if name.starts_with("learner-") && name.ends_with(".bin") && Some(name.as_ref()) != keep {
-            let _ = std::fs::remove_file(dir.join(name.as_ref()));
-        }
-    }
-    Ok(())
+    write_atomically(&dir.checkpoint_path(), &checkpoint::encode(&header, labelled))?;
+    dir.remove_checkpoints(Some(&learner_file))
 }
 
 /// Arguments of `cargo xtask run`.
@@ -316,7 +229,13 @@ pub struct Args {
 
 /// `cargo xtask run`.
 pub fn run_cli(args: Args) -> anyhow::Result<()> {
-    let run_config = RunConfig::load(&args.config)?;
+    let method = args
+        .config
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("run")
+        .to_string();
+    let run = RunConfig::read(&args.config)?.check_as(&method, &args.config)?;
     if !(args.checkpoint_secs.is_finite() && args.checkpoint_secs >= 0.0) {
         bail!(
             "--checkpoint-secs {}: must be a number of seconds >= 0",
@@ -328,20 +247,23 @@ pub fn run_cli(args: Args) -> anyhow::Result<()> {
         indicatif::ProgressStyle::with_template("{bar:40} {percent:>3}% {elapsed_precise} eta {eta} {msg}")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    let summary = run(
-        &run_config.config,
-        &run_config.params,
+    let summary = self::run(
+        &run,
         args.seed,
-        &args.out,
+        &RunDir::new(args.out.clone()),
         Duration::from_secs_f64(args.checkpoint_secs),
         &mut |p| {
             bar.set_position((p.fraction * 1000.0) as u64);
             bar.set_message(progress_message(p));
             true
         },
-    )?
-    .context("the run stopped before its end")?;
+    )?;
     bar.finish_and_clear();
+    let summary = match summary {
+        Outcome::Finished(summary) => summary,
+        Outcome::Busy(holder) => bail!("{holder}; rerun when it has finished"),
+        Outcome::Stopped => bail!("the run stopped before its end"),
+    };
     println!("{}", serde_json::to_string(&summary)?);
     Ok(())
 }
@@ -354,18 +276,22 @@ pub fn progress_message(p: &Progress) -> String {
 
 #[cfg(test)]
 mod tests {
+    use std::path::Path;
+
     use il_core::LoopConfig;
     use il_nets::NetConfig;
+    use il_select::SelectorConfig;
 
     use super::*;
+    use crate::results::RunDir;
 
-    fn point_mass_run() -> (RunConfig, LoopParams) {
+    fn point_mass_config() -> RunConfig {
         let mut learner = NetConfig::categorical(4, 4, vec![16, 16]);
         learner.training.max_steps = Some(5);
         let mut loop_config = LoopConfig::qe_dagger(12, 2);
         loop_config.eval_episodes = 2;
         loop_config.eval_every = 3;
-        let config = RunConfig {
+        RunConfig {
             label: "test".into(),
             env: "point-mass".into(),
             selector: SelectorConfig::Uniform,
@@ -374,9 +300,11 @@ mod tests {
             }),
             loop_config,
             learner,
-        };
-        let params = config.check().unwrap();
-        (config, params)
+        }
+    }
+
+    fn point_mass_run() -> CheckedRun {
+        point_mass_config().check_as("test", Path::new("test.json")).unwrap()
     }
 
     fn without_wall_time(records: Vec<IterationRecord>) -> Vec<IterationRecord> {
@@ -386,69 +314,113 @@ mod tests {
             .collect()
     }
 
-    fn temp_dir(name: &str) -> PathBuf {
+    fn temp_dir(name: &str) -> RunDir {
         let dir = std::env::temp_dir().join(format!("qe-xtask-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
-        dir
+        RunDir::new(dir)
     }
 
     #[test]
     fn a_run_killed_midway_and_rerun_writes_what_an_uninterrupted_run_writes() {
-        let (config, params) = point_mass_run();
+        let config = point_mass_run();
         let whole = temp_dir("whole");
-        let summary = run(&config, &params, 5, &whole, Duration::ZERO, &mut |_| true)
-            .unwrap()
-            .unwrap();
+        let Outcome::Finished(summary) = run(&config, 5, &whole, Duration::ZERO, &mut |_| true).unwrap() else {
+            panic!("the run finishes")
+        };
         assert_eq!(summary.iterations, 12);
-        assert!(whole.join("done.json").is_file() && whole.join("learner.bin").is_file());
-        assert!(
-            !whole.join("checkpoint.bin").exists(),
-            "a finished run keeps no checkpoint"
-        );
+        assert!(whole.is_done() && whole.final_learner_path().is_file());
+        assert!(!whole.checkpoint_path().exists(), "a finished run keeps no checkpoint");
 
         // Killed after iteration 7's record is written: the checkpoint holds iteration 6.
         let killed = temp_dir("killed");
-        let stopped = run(&config, &params, 5, &killed, Duration::ZERO, &mut |p| p.iteration < 4).unwrap();
-        assert!(stopped.is_none());
-        let stopped = run(&config, &params, 5, &killed, Duration::ZERO, &mut |p| p.iteration < 7).unwrap();
-        assert!(stopped.is_none());
-        assert_eq!(read_records(&killed.join("records.jsonl")).unwrap().len(), 7);
+        let stopped = run(&config, 5, &killed, Duration::ZERO, &mut |p| p.iteration < 4).unwrap();
+        assert_eq!(stopped, Outcome::Stopped);
+        let stopped = run(&config, 5, &killed, Duration::ZERO, &mut |p| p.iteration < 7).unwrap();
+        assert_eq!(stopped, Outcome::Stopped);
+        assert_eq!(killed.records().unwrap().len(), 7);
         // A kill can also cut the last line short.
         let mut f = std::fs::OpenOptions::new()
             .append(true)
-            .open(killed.join("records.jsonl"))
+            .open(killed.records_path())
             .unwrap();
         f.write_all(b"{\"iteration\": 8, \"tot").unwrap();
         drop(f);
-        let resumed = run(&config, &params, 5, &killed, Duration::ZERO, &mut |_| true)
-            .unwrap()
-            .unwrap();
+        let Outcome::Finished(resumed) = run(&config, 5, &killed, Duration::ZERO, &mut |_| true).unwrap() else {
+            panic!("the resumed run finishes")
+        };
         assert_eq!(resumed.total_queries, summary.total_queries);
-        let text = |d: &Path| {
-            let t = std::fs::read_to_string(d.join("records.jsonl")).unwrap();
+        let text = |d: &RunDir| {
+            let t = std::fs::read_to_string(d.records_path()).unwrap();
             t.lines()
                 .map(|l| l.split(",\"wall_seconds\"").next().unwrap().to_string())
                 .collect::<Vec<_>>()
         };
         assert_eq!(text(&whole), text(&killed), "the files, byte for byte but wall times");
-        let a = without_wall_time(read_records(&whole.join("records.jsonl")).unwrap());
-        let b = without_wall_time(read_records(&killed.join("records.jsonl")).unwrap());
+        let a = without_wall_time(whole.records().unwrap());
+        let b = without_wall_time(killed.records().unwrap());
         assert_eq!(a.len(), 12);
         assert_eq!(a, b);
         // Uniform picks are scored with the QBC utility (Fig. 3.9b).
         assert!(a.iter().skip(1).all(|r| r.mean_utility.is_some()), "{a:?}");
 
         // A finished run is skipped, and a different config in the same folder is refused.
-        let again = run(&config, &params, 5, &whole, Duration::ZERO, &mut |_| panic!("reran")).unwrap();
-        assert_eq!(again, Some(summary));
-        let mut other = config.clone();
+        let again = run(&config, 5, &whole, Duration::ZERO, &mut |_| panic!("reran")).unwrap();
+        assert_eq!(again, Outcome::Finished(summary));
+        let mut other = point_mass_config();
         other.label = "other".into();
-        let e = run(&other, &params, 5, &whole, Duration::ZERO, &mut |_| true)
+        let other = other.check_as("other", Path::new("other.json")).unwrap();
+        let e = run(&other, 5, &whole, Duration::ZERO, &mut |_| true)
             .unwrap_err()
             .to_string();
         assert!(e.contains("different config"), "{e}");
         for d in [whole, killed] {
-            std::fs::remove_dir_all(d).unwrap();
+            std::fs::remove_dir_all(d.path()).unwrap();
+        }
+    }
+
+    #[test]
+    fn a_run_held_by_another_process_is_left_to_it_and_taken_over_when_it_ends() {
+        let config = point_mass_run();
+        let dir = temp_dir("locked");
+        let holder = dir.try_lock().unwrap().unwrap();
+        let busy = run(&config, 5, &dir, Duration::ZERO, &mut |_| panic!("ran a held run")).unwrap();
+        let Outcome::Busy(message) = busy else {
+            panic!("{busy:?}")
+        };
+        assert!(
+            message.contains("being run by another process") && message.contains("pid"),
+            "{message}"
+        );
+        drop(holder);
+        assert!(matches!(
+            run(&config, 5, &dir, Duration::ZERO, &mut |_| true).unwrap(),
+            Outcome::Finished(_)
+        ));
+        std::fs::remove_dir_all(dir.path()).unwrap();
+    }
+
+    #[test]
+    fn a_corrupt_checkpoint_restarts_the_run_and_it_ends_as_an_uninterrupted_one() {
+        let config = point_mass_run();
+        let whole = temp_dir("whole-for-corrupt");
+        run(&config, 7, &whole, Duration::ZERO, &mut |_| true).unwrap();
+        let dir = temp_dir("corrupt");
+        run(&config, 7, &dir, Duration::ZERO, &mut |p| p.iteration < 6).unwrap();
+        let mut bytes = std::fs::read(dir.checkpoint_path()).unwrap();
+        let middle = bytes.len() / 2;
+        bytes[middle] ^= 0xff;
+        std::fs::write(dir.checkpoint_path(), bytes).unwrap();
+        let Outcome::Finished(s) = run(&config, 7, &dir, Duration::ZERO, &mut |_| true).unwrap() else {
+            panic!("the run finishes")
+        };
+        assert_eq!(s.iterations, 12);
+        assert!(dir.path().join("checkpoint.bin.unreadable").is_file());
+        assert_eq!(
+            without_wall_time(dir.records().unwrap()),
+            without_wall_time(whole.records().unwrap())
+        );
+        for d in [whole, dir] {
+            std::fs::remove_dir_all(d.path()).unwrap();
         }
     }
 }

@@ -28,17 +28,18 @@ fn records(dir: &Path) -> String {
 #[test]
 fn the_quick_reproduction_writes_a_marked_report_with_plots_and_a_rerun_changes_nothing() {
     let out = temp_dir("quick");
-    let out_s = out.to_str().unwrap();
-    let run = xtask(&[
-        "reproduce-figures",
-        "--quick",
-        "--figure",
-        "lunar-lander",
-        "--out",
-        out_s,
-        "--jobs",
-        "2",
-    ]);
+    let quick = |more: &[&str]| {
+        let args = [
+            "reproduce-figures",
+            "--quick",
+            "--figure",
+            "lunar-lander",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        xtask(&[&args[..], more].concat())
+    };
+    let run = quick(&["--jobs", "2"]);
     assert!(run.status.success(), "{}", stderr(&run));
     let report = std::fs::read_to_string(out.join("REPRODUCTION.md")).unwrap();
     assert!(report.contains("QUICK RUN"), "the quick report is marked as such");
@@ -51,14 +52,7 @@ fn the_quick_reproduction_writes_a_marked_report_with_plots_and_a_rerun_changes_
     let before = records(&out);
     assert!(before.lines().count() > 10);
 
-    let again = xtask(&[
-        "reproduce-figures",
-        "--quick",
-        "--figure",
-        "lunar-lander",
-        "--out",
-        out_s,
-    ]);
+    let again = quick(&[]);
     assert!(again.status.success(), "{}", stderr(&again));
     assert!(
         stderr(&again).contains("6 finished already, 0 to do"),
@@ -96,16 +90,21 @@ fn bad_input_fails_with_one_line_naming_the_problem() {
     std::fs::remove_file(&blocked).unwrap();
 
     let shard = xtask(&["reproduce-figures", "--quick", "--shard", "3/2"]);
+    assert!(!shard.status.success());
     assert!(stderr(&shard).contains("--shard 3/2"), "{}", stderr(&shard));
 
+    // A method file with a bad override, beside its figure's file.
     let dir = temp_dir("badcfg");
     std::fs::create_dir_all(&dir).unwrap();
+    let figure = Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/experiments/lunar-lander/figure.json");
+    std::fs::copy(figure, dir.join("figure.json")).unwrap();
     let cfg = dir.join("bad.json");
-    let good = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/experiments/lunar-lander/uniform.json"),
+    std::fs::write(
+        &cfg,
+        r#"{"label": "bad", "selector": {"name": "uniform"},
+            "overrides": {"loop": {"budget": {"kind": "constant", "per_iteration": 0}}}}"#,
     )
     .unwrap();
-    std::fs::write(&cfg, good.replace("\"per_iteration\": 1", "\"per_iteration\": 0")).unwrap();
     let o = xtask(&[
         "run",
         "--config",
@@ -114,7 +113,11 @@ fn bad_input_fails_with_one_line_naming_the_problem() {
         dir.join("run").to_str().unwrap(),
     ]);
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("`budget.per_iteration` = 0"), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("bad.json") && e.contains("`loop.budget.per_iteration` = 0"),
+        "{e}"
+    );
     assert!(!dir.join("run").exists(), "nothing is written for a bad config");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -2,13 +2,14 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::check::{Check, FieldPath};
 use crate::error::ConfigError;
 use crate::schedule::{BetaSchedule, BudgetSchedule};
 
 /// Settings of one DAgger / QE-DAgger run, as written in a config file.
 ///
 /// Unknown fields are rejected, so a misspelt setting fails instead of silently keeping its
-/// default. Call [`check`](LoopConfig::check) to turn it into [`LoopParams`].
+/// default. [`Check::check`] turns it into [`LoopParams`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LoopConfig {
@@ -65,46 +66,42 @@ impl LoopConfig {
             max_episode_steps: None,
         }
     }
+}
 
-    /// Checks every field once; the error names the first bad field and its value.
-    pub fn check(self) -> Result<LoopParams, ConfigError> {
+impl Check for LoopConfig {
+    type Checked = LoopParams;
+
+    /// Checks every field once; the error names the first bad field (below `at`) and its value.
+    fn check_at(&self, at: &FieldPath) -> Result<LoopParams, ConfigError> {
         if self.iterations == 0 {
-            return Err(ConfigError::new("iterations", 0, "must be at least 1"));
+            return Err(at.field("iterations").error(0, "must be at least 1"));
         }
         if self.max_queries == Some(0) {
-            return Err(ConfigError::new(
-                "max_queries",
-                0,
-                "must be at least 1 (or absent for no limit)",
-            ));
+            return Err(at
+                .field("max_queries")
+                .error(0, "must be at least 1 (or absent for no limit)"));
         }
         if self.episodes_per_iteration == 0 {
-            return Err(ConfigError::new("episodes_per_iteration", 0, "must be at least 1"));
+            return Err(at.field("episodes_per_iteration").error(0, "must be at least 1"));
         }
         if self.eval_every == 0 {
-            return Err(ConfigError::new("eval_every", 0, "must be at least 1"));
+            return Err(at.field("eval_every").error(0, "must be at least 1"));
         }
         if self.success_hold == Some(0) {
-            return Err(ConfigError::new(
-                "success_hold",
-                0,
-                "must be at least 1 step (or absent)",
-            ));
+            return Err(at.field("success_hold").error(0, "must be at least 1 step (or absent)"));
         }
         if self.max_episode_steps == Some(0) {
-            return Err(ConfigError::new(
-                "max_episode_steps",
-                0,
-                "must be at least 1 step (or absent)",
-            ));
+            return Err(at
+                .field("max_episode_steps")
+                .error(0, "must be at least 1 step (or absent)"));
         }
-        self.beta.check("beta")?;
-        self.budget.check("budget")?;
-        Ok(LoopParams(self))
+        self.beta.check_at(&at.field("beta"))?;
+        self.budget.check_at(&at.field("budget"))?;
+        Ok(LoopParams(self.clone()))
     }
 }
 
-/// A [`LoopConfig`] that passed [`LoopConfig::check`].
+/// A [`LoopConfig`] that passed its [`Check`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct LoopParams(LoopConfig);
 
@@ -157,6 +154,38 @@ mod tests {
             &format!(r#"{{"iterations": 5, "iteratoins": 6, {budget}}}"#),
             Some("unknown field `iteratoins`"),
         );
+    }
+
+    #[test]
+    fn top_level_errors_are_pinned_and_nested_ones_sit_below_their_path() {
+        let mut c = LoopConfig::qe_dagger(5, 1);
+        c.budget = BudgetSchedule::LinearRamp {
+            start: 0,
+            end: 3,
+            iterations: 4,
+        };
+        assert_eq!(
+            c.check().unwrap_err().to_string(),
+            "invalid config field `budget.start` = 0: a budget must be at least 1"
+        );
+        let nested = c.check_at(&FieldPath::root().field("loop")).unwrap_err();
+        assert_eq!(nested.field, "loop.budget.start");
+        assert_eq!(nested.value, "0");
+        let mut c = LoopConfig::qe_dagger(5, 1);
+        c.max_queries = Some(0);
+        assert_eq!(
+            c.check().unwrap_err().to_string(),
+            "invalid config field `max_queries` = 0: must be at least 1 (or absent for no limit)"
+        );
+        c.max_queries = None;
+        c.episodes_per_iteration = 0;
+        assert_eq!(c.check().unwrap_err().field, "episodes_per_iteration");
+        c.episodes_per_iteration = 1;
+        c.max_episode_steps = Some(0);
+        assert_eq!(c.check().unwrap_err().field, "max_episode_steps");
+        c.max_episode_steps = None;
+        let params = c.check().unwrap();
+        assert_eq!(*params, c);
     }
 
     #[test]

@@ -357,6 +357,21 @@ impl<E: Env, X: Expert, L: Learner, S: Selector> QeDagger<E, X, L, S> {
                 return Err(fail(format!("gave state {} a NaN utility", pick.index)));
             }
         }
+        // The picks are distinct learner-driven states (checked above), so counting them says
+        // whether all candidates were picked where the contract asks for all of them.
+        let candidates = pool.learner_indices().len();
+        let picked = selection.picks.len();
+        if self.selector.labels_everything() && picked < candidates {
+            return Err(fail(format!(
+                "labels everything but picked {picked} of the {candidates} learner-driven states"
+            )));
+        }
+        if candidates <= budget && picked < candidates {
+            return Err(fail(format!(
+                "picked {picked} of the {candidates} learner-driven states; with no more of them than \
+                 the budget of {budget}, it must pick all"
+            )));
+        }
         Ok(())
     }
 }

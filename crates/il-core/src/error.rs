@@ -206,7 +206,8 @@ pub enum LoopError {
         source: SelectError,
     },
     /// The selector broke its contract (an index out of range, a duplicate, an expert-driven
-    /// state, more picks than the budget).
+    /// state, a NaN utility, more picks than the budget, or fewer than all learner-driven states
+    /// where it must pick all of them).
     #[error("selector `{selector}` broke its contract in iteration {iteration}: {reason}")]
     BadSelection {
         /// The selector's name.

@@ -1,23 +1,25 @@
 #![doc = include_str!("../README.md")]
 //!
-//! ## Modules
-//! Everything is re-exported at the crate root; the modules group it by contract.
+//! Every item is at the crate root (`il_core::Pool`, `il_core::Check`); the modules that group
+//! them by contract are private, so each item has one path.
 
-pub mod config;
-pub mod dagger;
-pub mod data;
-pub mod env;
-pub mod error;
-pub mod expert;
-pub mod learner;
-pub mod obs;
-pub mod record;
-pub mod rollout;
-pub mod schedule;
-pub mod seeds;
-pub mod select;
-pub mod space;
+mod check;
+mod config;
+mod dagger;
+mod data;
+mod env;
+mod error;
+mod expert;
+mod learner;
+mod obs;
+mod record;
+mod rollout;
+mod schedule;
+mod seeds;
+mod select;
+mod space;
 
+pub use check::{Check, FieldPath};
 pub use config::{LoopConfig, LoopParams};
 pub use dagger::{EvalSummary, LoopState, QeDagger};
 pub use data::{Driver, LabelledSet, Pool, PoolEntry};

@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::check::{Check, FieldPath};
 use crate::error::ConfigError;
 
 /// Probability beta_i that the expert, not the learner, acts at a step of iteration i.
@@ -46,18 +47,18 @@ impl BetaSchedule {
             BetaSchedule::Exponential { p } => p.powi(i32::try_from(i - 1).unwrap_or(i32::MAX)),
         }
     }
+}
 
-    /// Checks the parameters; `field` is the schedule's path in the config.
-    pub fn check(&self, field: &str) -> Result<(), ConfigError> {
+impl Check for BetaSchedule {
+    type Checked = ();
+
+    /// Checks the parameters; `at` is the schedule's path in the config.
+    fn check_at(&self, at: &FieldPath) -> Result<(), ConfigError> {
         let prob = |name: &str, v: f64| {
             if (0.0..=1.0).contains(&v) {
                 Ok(())
             } else {
-                Err(ConfigError::new(
-                    format!("{field}.{name}"),
-                    v,
-                    "must be a probability in [0, 1]",
-                ))
+                Err(at.field(name).error(v, "must be a probability in [0, 1]"))
             }
         };
         match *self {
@@ -67,11 +68,9 @@ impl BetaSchedule {
                 prob("start", start)?;
                 prob("end", end)?;
                 if iterations < 2 {
-                    return Err(ConfigError::new(
-                        format!("{field}.iterations"),
-                        iterations,
-                        "a ramp needs at least 2 iterations",
-                    ));
+                    return Err(at
+                        .field("iterations")
+                        .error(iterations, "a ramp needs at least 2 iterations"));
                 }
                 Ok(())
             }
@@ -113,18 +112,18 @@ impl BudgetSchedule {
             }
         }
     }
+}
 
-    /// Checks the parameters; `field` is the schedule's path in the config.
-    pub fn check(&self, field: &str) -> Result<(), ConfigError> {
+impl Check for BudgetSchedule {
+    type Checked = ();
+
+    /// Checks the parameters; `at` is the schedule's path in the config.
+    fn check_at(&self, at: &FieldPath) -> Result<(), ConfigError> {
         let positive = |name: &str, v: usize| {
             if v >= 1 {
                 Ok(())
             } else {
-                Err(ConfigError::new(
-                    format!("{field}.{name}"),
-                    v,
-                    "a budget must be at least 1",
-                ))
+                Err(at.field(name).error(v, "a budget must be at least 1"))
             }
         };
         match *self {
@@ -133,11 +132,9 @@ impl BudgetSchedule {
                 positive("start", start)?;
                 positive("end", end)?;
                 if iterations < 2 {
-                    return Err(ConfigError::new(
-                        format!("{field}.iterations"),
-                        iterations,
-                        "a ramp needs at least 2 iterations",
-                    ));
+                    return Err(at
+                        .field("iterations")
+                        .error(iterations, "a ramp needs at least 2 iterations"));
                 }
                 Ok(())
             }
@@ -187,24 +184,43 @@ mod tests {
 
     #[test]
     fn bad_parameters_name_the_field() {
-        let err = BetaSchedule::Constant { beta: 1.5 }.check("beta").unwrap_err();
+        let beta = FieldPath::root().field("beta");
+        let err = BetaSchedule::Constant { beta: 1.5 }.check_at(&beta).unwrap_err();
         assert_eq!(err.field, "beta.beta");
         assert_eq!(err.value, "1.5");
         let err = BudgetSchedule::Constant { per_iteration: 0 }
-            .check("budget")
+            .check_at(&FieldPath::root().field("budget"))
             .unwrap_err();
         assert_eq!(
             err.to_string(),
             "invalid config field `budget.per_iteration` = 0: a budget must be at least 1"
         );
+        let err = BetaSchedule::Linear {
+            start: 1.0,
+            end: 0.0,
+            iterations: 1,
+        }
+        .check_at(&beta)
+        .unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "invalid config field `beta.iterations` = 1: a ramp needs at least 2 iterations"
+        );
+        let err = BetaSchedule::Exponential { p: -0.1 }
+            .check_at(&FieldPath::root().field("loop").field("beta"))
+            .unwrap_err();
+        assert_eq!(err.field, "loop.beta.p");
+        // A schedule checked on its own names its fields from the root.
+        assert_eq!(BetaSchedule::Constant { beta: 2.0 }.check().unwrap_err().field, "beta");
+        assert!(BetaSchedule::ExpertFirst.check().is_ok());
         assert!(
-            BetaSchedule::Linear {
-                start: 1.0,
-                end: 0.0,
-                iterations: 1
+            BudgetSchedule::LinearRamp {
+                start: 1,
+                end: 4,
+                iterations: 2
             }
-            .check("beta")
-            .is_err()
+            .check()
+            .is_ok()
         );
     }
 

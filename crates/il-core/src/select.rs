@@ -39,8 +39,9 @@ impl Selection {
 ///
 /// Contract, checked by the loop: every pick indexes a learner-driven entry of the pool, no
 /// index appears twice, and there are at most `budget` picks unless the selector labels
-/// everything ([`labels_everything`](Selector::labels_everything), classic DAgger). When the pool
-/// holds no more than `budget` learner-driven states, a selector picks all of them.
+/// everything ([`labels_everything`](Selector::labels_everything), classic DAgger, which picks
+/// every learner-driven state). When the pool holds no more than `budget` learner-driven states,
+/// a selector picks all of them.
 pub trait Selector {
     /// The name used in configs and records.
     fn name(&self) -> &str;

@@ -118,9 +118,9 @@ mod tests {
     #[test]
     fn counts_through_a_boxed_expert_moved_into_a_loop() {
         let mut env = il_envs::PointMass::discrete();
-        let counting = Counting::new(crate::PointMassExpert::Discrete);
+        let counting = Counting::new(il_envs::PointMassExpert::Discrete);
         let counter = counting.counter();
-        let mut boxed: crate::BoxedExpert = Box::new(counting);
+        let mut boxed: il_envs::BoxedExpert = Box::new(counting);
         let ep = il_core::run_episode(&mut env, 4, il_core::EpisodeLimits::default(), "count", |v| {
             Ok(boxed.label(v.query()).unwrap())
         })

@@ -40,6 +40,9 @@ impl Default for ExternalExpertOptions {
 enum Dead {
     Exited(String),
     TimedOut(Duration),
+    /// It wrote a line that answers no query (the quoted line): replies can no longer be matched
+    /// to queries.
+    OutOfStep(String),
 }
 
 /// A running expert program, spoken to in JSON lines.
@@ -47,7 +50,10 @@ enum Dead {
 /// A malformed reply is an error for that query only: the program stays in step (one line per
 /// query) and the next query goes to it as usual. A program that exits, closes its stdout or
 /// does not answer within the timeout is stopped; that query and every later one fail with an
-/// error saying so.
+/// error saying so. So is a program found to have written more lines than it was asked for (a
+/// reply spread over several lines, or two replies to one query): before each query, any line
+/// still waiting is such an extra line, and taking it as the next reply would label every later
+/// state with the answer to an earlier one.
 pub struct ExternalExpert {
     command: String,
     child: Child,
@@ -199,6 +205,15 @@ impl ExternalExpert {
                 quote(sent),
                 self.stderr_tail()
             ),
+            Dead::OutOfStep(extra) => format!(
+                "expert `{}` wrote `{}`, a line that answers no query (each reply must be exactly one \
+                 line), so its replies can no longer be matched to queries; it was stopped before it \
+                 was sent `{}`; {}",
+                self.command,
+                quote(extra),
+                quote(sent),
+                self.stderr_tail()
+            ),
         };
         self.dead = Some(why);
         ExpertError::new(message)
@@ -211,6 +226,7 @@ impl Expert for ExternalExpert {
             let why = match dead {
                 Dead::Exited(what) => what.clone(),
                 Dead::TimedOut(t) => format!("did not answer within {t:?}"),
+                Dead::OutOfStep(extra) => format!("wrote `{}`, a line that answers no query,", quote(extra)),
             };
             return Err(ExpertError::new(format!(
                 "expert `{}` is no longer running (it {why} earlier)",
@@ -224,6 +240,9 @@ impl Expert for ExternalExpert {
             values(query.obs),
             values(query.expert_obs)
         );
+        if let Ok(Ok(extra)) = self.replies.try_recv() {
+            return Err(self.die(Dead::OutOfStep(extra.trim_end().to_string()), &sent));
+        }
         let wrote = match self.stdin.as_mut() {
             Some(stdin) => writeln!(stdin, "{sent}").and_then(|()| stdin.flush()),
             None => Err(std::io::Error::other("stdin closed")),
@@ -312,19 +331,22 @@ mod tests {
             }
         }
         states.push(vec![0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0]);
+        let heuristic = |mut expert: il_envs::LunarLanderHeuristic, s: &[f32]| {
+            let obs = Observation::vector(s.to_vec());
+            expert.label(Query {
+                obs: &obs,
+                expert_obs: &obs,
+            })
+        };
         for s in states {
-            let arr: [f32; 8] = s.clone().try_into().unwrap();
-            let want = crate::lunar_lander::heuristic_discrete(&arr);
-            assert_eq!(
-                ask(&mut discrete, s.clone()).unwrap(),
-                Action::Discrete(want),
-                "state {s:?}"
-            );
+            let want = heuristic(il_envs::LunarLanderHeuristic::Discrete, &s).unwrap();
+            assert_eq!(ask(&mut discrete, s.clone()).unwrap(), want, "state {s:?}");
             let got = ask(&mut continuous, s.clone()).unwrap();
-            let want = crate::lunar_lander::heuristic_continuous(&arr);
+            let want = heuristic(il_envs::LunarLanderHeuristic::Continuous, &s).unwrap();
+            let want = want.as_continuous().unwrap().to_vec();
             let got = got.as_continuous().unwrap().to_vec();
             assert!(
-                got.iter().zip(want).all(|(g, w)| (g - w).abs() < 1e-4),
+                got.iter().zip(&want).all(|(g, w)| (g - w).abs() < 1e-4),
                 "{got:?} vs {want:?}"
             );
         }
@@ -390,5 +412,90 @@ mod tests {
         let mut expert = ExternalExpert::spawn("no-such-expert-program --flag", fast()).unwrap();
         let err = ask(&mut expert, vec![0.0]).unwrap_err().to_string();
         assert!(err.contains("no-such-expert-program") && err.contains("127"), "{err}");
+    }
+    #[test]
+    fn a_program_that_exits_before_reading_its_first_query_is_a_clear_error() {
+        let mut expert = ExternalExpert::spawn("echo 'no model file' >&2; exit 4", fast()).unwrap();
+        // Let it exit first, so the query meets a closed stdin.
+        std::thread::sleep(Duration::from_millis(300));
+        let err = ask(&mut expert, vec![0.5]).unwrap_err().to_string();
+        // Which of the two the program's exit shows as depends on whether the query was written
+        // before it exited; both name the exit status, the query and stderr.
+        assert!(
+            err.contains("stopped reading its stdin") || err.contains("exited without answering"),
+            "{err}"
+        );
+        assert!(err.contains("exit status: 4"), "{err}");
+        assert!(err.contains("no model file"), "{err}");
+        assert!(err.contains(r#"{"obs":[0.5],"expert_obs":[0.5]}"#), "{err}");
+        assert!(!expert.is_alive());
+        let again = ask(&mut expert, vec![0.0]).unwrap_err().to_string();
+        assert!(
+            again.starts_with("expert `echo 'no model file' >&2; exit 4` is no longer running (it "),
+            "{again}"
+        );
+    }
+
+    #[test]
+    fn a_program_that_closes_its_stdin_is_stopped_with_a_clear_error() {
+        // It answers once, then closes stdin and lingers without reading.
+        let script = "read a; echo '{\"action\": 1}'; exec 0<&-; sleep 5";
+        let mut expert = ExternalExpert::spawn(script, fast()).unwrap();
+        assert_eq!(ask(&mut expert, vec![1.0]).unwrap(), Action::Discrete(1));
+        std::thread::sleep(Duration::from_millis(300));
+        let err = ask(&mut expert, vec![2.0]).unwrap_err().to_string();
+        assert!(err.contains("stopped reading its stdin"), "{err}");
+        assert!(err.contains(r#""obs":[2.0]"#), "{err}");
+        assert!(!expert.is_alive());
+    }
+
+    #[test]
+    fn a_reply_written_in_pieces_is_one_line_and_parses() {
+        // The first reply comes in two writes with a pause between them, the second ends with
+        // CRLF, the third has no newline before the program exits.
+        let script = "read a; printf '{\"action\":'; sleep 0.2; printf ' [0.25, -1]}\\n'; \
+                      read b; printf '{\"action\": 2}\\r\\n'; \
+                      read c; printf '{\"action\": 0}'";
+        let mut expert = ExternalExpert::spawn(script, fast()).unwrap();
+        assert_eq!(
+            ask(&mut expert, vec![1.0]).unwrap(),
+            Action::Continuous(vec![0.25, -1.0])
+        );
+        assert_eq!(ask(&mut expert, vec![2.0]).unwrap(), Action::Discrete(2));
+        assert_eq!(ask(&mut expert, vec![3.0]).unwrap(), Action::Discrete(0));
+        let err = ask(&mut expert, vec![4.0]).unwrap_err().to_string();
+        assert!(
+            err.contains("exited without answering") || err.contains("stopped reading its stdin"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn a_reply_spread_over_several_lines_is_an_error_quoting_its_first_line() {
+        // Pretty-printed JSON: the protocol is one line per reply, so the first line is the reply.
+        let script = "read a; printf '{\\n  \"action\": 2\\n}\\n'; sleep 5";
+        let mut expert = ExternalExpert::spawn(script, fast()).unwrap();
+        let err = ask(&mut expert, vec![1.0]).unwrap_err().to_string();
+        assert!(err.contains("replied `{` to `"), "{err}");
+        assert!(err.contains("not JSON"), "{err}");
+        assert!(err.contains("expected one line like"), "{err}");
+        // The rest of that reply is still waiting: it must not be taken as the next answer.
+        std::thread::sleep(Duration::from_millis(100));
+        let err = ask(&mut expert, vec![2.0]).unwrap_err().to_string();
+        assert!(err.contains("a line that answers no query"), "{err}");
+        assert!(err.contains(r#"wrote `  "action": 2`"#), "{err}");
+        let err = ask(&mut expert, vec![3.0]).unwrap_err().to_string();
+        assert!(err.contains("is no longer running"), "{err}");
+    }
+
+    #[test]
+    fn two_replies_to_one_query_stop_the_expert_before_the_next_query() {
+        let script = r#"while read a; do echo '{"action": 1}'; echo '{"action": 0}'; done"#;
+        let mut expert = ExternalExpert::spawn(script, fast()).unwrap();
+        assert_eq!(ask(&mut expert, vec![1.0]).unwrap(), Action::Discrete(1));
+        std::thread::sleep(Duration::from_millis(100));
+        let err = ask(&mut expert, vec![2.0]).unwrap_err().to_string();
+        assert!(err.contains(r#"wrote `{"action": 0}`"#), "{err}");
+        assert!(!expert.is_alive());
     }
 }

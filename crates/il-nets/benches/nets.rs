@@ -6,11 +6,21 @@ use il_core::{Action, Driver, LabelledSet, Learner, Observation, Policy, SeededR
 use il_nets::{Backend, NetConfig, NetLearner};
 use rand::{RngExt, SeedableRng};
 
+/// A learner of the thesis's experiments, as `data/experiments` defines it: the defaults of figure
+/// `figure`, with method `method`'s overrides when given.
+fn experiment_learner(figure: &str, method: Option<&str>) -> NetConfig {
+    serde_json::from_value(il_experiments::learner(figure, method).unwrap()).unwrap()
+}
+
 /// The two nets of the issue: (name, config, obs dim).
 fn nets() -> Vec<(&'static str, NetConfig, usize)> {
     vec![
-        ("lunar_8-16-16-16-4", NetConfig::lunar_lander(), 8),
-        ("fetch_28-256x3-4_concrete", NetConfig::fetch(28, true), 28),
+        ("lunar_8-16-16-16-4", experiment_learner("lunar-lander", None), 8),
+        (
+            "fetch_28-256x3-4_concrete",
+            experiment_learner("fetch-pick-and-place", Some("uncertainty")),
+            28,
+        ),
     ]
 }
 

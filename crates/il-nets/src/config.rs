@@ -1,6 +1,6 @@
 //! Learner configuration: an unchecked serde config, checked once into [`NetParams`] (linfa's ParamGuard).
 
-use il_core::ConfigError;
+use il_core::{Check, ConfigError, FieldPath};
 use serde::{Deserialize, Serialize};
 
 /// The trunk that turns an observation into features for the heads.
@@ -138,17 +138,28 @@ pub enum Backend {
 }
 
 impl Default for Backend {
-    /// flex, unless the `ndarray` feature is on and `flex` is not.
+    /// flex, unless this build leaves flex out (the `flex` feature) and keeps ndarray.
     fn default() -> Self {
-        if cfg!(feature = "ndarray") && !cfg!(feature = "flex") {
-            Backend::NdArray
-        } else {
+        if cfg!(feature = "flex") || !cfg!(feature = "ndarray") {
             Backend::Flex
+        } else {
+            Backend::NdArray
         }
     }
 }
 
-/// The unchecked configuration of a [`NetLearner`](crate::NetLearner). Call [`check`](Self::check)
+impl Backend {
+    /// The cargo feature this backend needs, if this build leaves it out.
+    pub(crate) fn missing_feature(self) -> Option<&'static str> {
+        match self {
+            Backend::Flex if !cfg!(feature = "flex") => Some("flex"),
+            Backend::NdArray if !cfg!(feature = "ndarray") => Some("ndarray"),
+            _ => None,
+        }
+    }
+}
+
+/// The unchecked configuration of a [`NetLearner`](crate::NetLearner). Call [`Check::check`]
 /// (or pass it to [`NetLearner::new`](crate::NetLearner::new), which does).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -221,44 +232,14 @@ impl NetConfig {
             backend: Backend::default(),
         }
     }
+}
 
-    /// The LunarLander learner: 8-16-16-16-4, softmax, MC dropout 0.05, L2 1e-4, clipping at 10.
-    pub fn lunar_lander() -> Self {
-        let mut c = NetConfig::categorical(8, 4, vec![16, 16, 16]);
-        c.training.l2 = 1e-4;
-        c
-    }
-
-    /// The Fetch learner on `obs_dim` inputs (observation and goal): 3 x 256, 4 actions in
-    /// `[-1, 1]`. With `concrete`, the heteroscedastic head with concrete dropout (clipping 50);
-    /// without, plain MSE with MC dropout 0.05 (clipping 0.5). L2 1e-5 in both.
-    pub fn fetch(obs_dim: usize, concrete: bool) -> Self {
-        let mut c = NetConfig::gaussian(obs_dim, vec![1.0; 4], vec![256, 256, 256]);
-        if !concrete {
-            c.head = HeadConfig::Gaussian {
-                max_action: vec![1.0; 4],
-                loss: GaussianLoss::Mse,
-            };
-            c.dropout = DropoutConfig::default();
-            c.training.grad_clip_norm = Some(0.5);
-        }
-        c
-    }
-
-    /// The Space Invaders learner: Nature-DQN convolutions over 4 stacked 84x84 frames, 3 x 256,
-    /// softmax over 6 actions.
-    pub fn invaders() -> Self {
-        let mut c = NetConfig::categorical(0, 6, vec![]);
-        c.obs_shape = vec![4, 84, 84];
-        c.trunk = TrunkConfig::NatureCnn {
-            hidden: vec![256, 256, 256],
-        };
-        c
-    }
+impl Check for NetConfig {
+    type Checked = NetParams;
 
     /// Checks every field once, returning the first invalid one with its value.
-    pub fn check(self) -> Result<NetParams, ConfigError> {
-        let err = |field: &str, value: &dyn std::fmt::Display, reason: &str| ConfigError::new(field, value, reason);
+    fn check_at(&self, at: &FieldPath) -> Result<NetParams, ConfigError> {
+        let err = |field: &str, value: &dyn std::fmt::Display, reason: &str| at.field(field).error(value, reason);
         let shape = &self.obs_shape;
         if shape.is_empty() || shape.contains(&0) {
             return Err(err(
@@ -368,7 +349,14 @@ impl NetConfig {
         if self.committee_passes == 0 {
             return Err(err("committee_passes", &0, "must be at least 1"));
         }
-        Ok(NetParams(self))
+        if let Some(feature) = self.backend.missing_feature() {
+            return Err(err(
+                "backend",
+                &feature,
+                &format!("this build of il-nets leaves it out: enable the il-nets cargo feature `{feature}`"),
+            ));
+        }
+        Ok(NetParams(self.clone()))
     }
 }
 
@@ -433,39 +421,55 @@ impl TryFrom<NetConfig> for NetParams {
 mod tests {
     use super::*;
 
+    /// The LunarLander learner of `data/experiments/lunar-lander/figure.json`, written out.
+    fn lunar() -> NetConfig {
+        let mut c = NetConfig::categorical(8, 4, vec![16, 16, 16]);
+        c.training.l2 = 1e-4;
+        c
+    }
+
+    fn cnn() -> NetConfig {
+        let mut c = NetConfig::categorical(0, 6, vec![]);
+        c.obs_shape = vec![4, 84, 84];
+        c.trunk = TrunkConfig::NatureCnn {
+            hidden: vec![256, 256, 256],
+        };
+        c
+    }
+
     fn check(config: NetConfig, field: &str, value: &str) {
         let e = config.check().unwrap_err();
         assert_eq!((e.field.as_str(), e.value.as_str()), (field, value), "{e}");
     }
 
     #[test]
-    fn presets_are_valid() {
+    fn valid_configs_check_and_the_cnn_output_side_is_the_nature_dqn_one() {
         for c in [
-            NetConfig::lunar_lander(),
-            NetConfig::fetch(28, true),
-            NetConfig::fetch(28, false),
-            NetConfig::invaders(),
+            lunar(),
+            NetConfig::gaussian(28, vec![1.0; 4], vec![256, 256, 256]),
+            cnn(),
         ] {
             c.check().unwrap();
         }
         assert_eq!(cnn_out_side(84), Some(7));
+        assert_eq!(cnn_out_side(35), None);
     }
 
     #[test]
     fn bad_fields_are_named_with_their_values() {
-        let mut c = NetConfig::lunar_lander();
+        let mut c = lunar();
         c.dropout = DropoutConfig::Mc { rate: 1.0 };
         check(c, "dropout.rate", "1");
-        let mut c = NetConfig::lunar_lander();
+        let mut c = lunar();
         c.training.batch_size = 0;
         check(c, "training.batch_size", "0");
-        let mut c = NetConfig::fetch(28, true);
+        let mut c = NetConfig::gaussian(28, vec![1.0; 4], vec![256]);
         c.head = HeadConfig::Gaussian {
             max_action: vec![1.0, f32::NAN],
             loss: GaussianLoss::Mse,
         };
         check(c, "head.max_action", "[1.0, NaN]");
-        let mut c = NetConfig::invaders();
+        let mut c = cnn();
         c.obs_shape = vec![4, 20, 84];
         check(c, "obs_shape", "[4, 20, 84]");
         check(NetConfig::categorical(8, 1, vec![16]), "head.classes", "1");
@@ -473,8 +477,38 @@ mod tests {
     }
 
     #[test]
+    fn errors_name_the_path_below_where_the_config_sits() {
+        let mut c = lunar();
+        c.training.epochs = 0;
+        let e = c.check_at(&FieldPath::root().field("learner")).unwrap_err();
+        assert_eq!(e.field, "learner.training.epochs");
+    }
+
+    #[test]
+    fn a_backend_left_out_of_the_build_names_its_feature() {
+        for (backend, feature, compiled) in [
+            (Backend::Flex, "flex", cfg!(feature = "flex")),
+            (Backend::NdArray, "ndarray", cfg!(feature = "ndarray")),
+        ] {
+            let mut c = lunar();
+            c.backend = backend;
+            match c.check() {
+                Ok(_) => assert!(compiled, "{feature}"),
+                Err(e) => {
+                    assert!(!compiled, "{e}");
+                    assert!(
+                        e.to_string()
+                            .contains(&format!("enable the il-nets cargo feature `{feature}`")),
+                        "{e}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
     fn json_round_trip_and_unknown_fields() {
-        let c = NetConfig::fetch(28, true);
+        let c = NetConfig::gaussian(28, vec![1.0; 4], vec![256, 256, 256]);
         let json = serde_json::to_string(&c).unwrap();
         assert_eq!(serde_json::from_str::<NetConfig>(&json).unwrap(), c);
         let minimal =

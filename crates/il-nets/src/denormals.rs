@@ -2,8 +2,8 @@
 //!
 //! Adam's first moment of a parameter whose gradient is exactly zero (a bias behind a dead ReLU)
 //! decays by 0.9 per step and becomes subnormal after about 800 steps; x86 arithmetic on subnormal
-//! floats takes microcode assists, and training slowed down four-fold after a few hundred updates
-//! (measured on FetchReach: 300 QE-DAgger updates of 10 steps took 32.6 s, 8.1 s with this guard).
+//! floats takes microcode assists, which slowed FetchReach training several-fold after a few
+//! hundred updates (the crate README gives the measurement).
 //! The guard sets the SSE control register's flush-to-zero and denormals-are-zero bits for the
 //! current thread and restores the previous value when dropped. Results stay deterministic: the
 //! same inputs give the same outputs, now with subnormals read and written as zero.

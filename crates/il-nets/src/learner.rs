@@ -7,7 +7,7 @@ use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::activation::{log_softmax, softmax};
 use burn::tensor::{Device, Tensor, TensorData};
 use il_core::{
-    Action, CategoricalCommittee, Committee, GaussianCommittee, LabelledSet, Learner, LearnerError, Observation,
+    Action, CategoricalCommittee, Check, Committee, GaussianCommittee, LabelledSet, Learner, LearnerError, Observation,
     Policy, SeededRng, UpdateStats,
 };
 use rand::seq::SliceRandom;
@@ -48,7 +48,8 @@ pub struct Predictions {
 pub struct NetLearner {
     pub(crate) params: NetParams,
     pub(crate) seed: u64,
-    device: Device,
+    /// The autodiff device the net trains on.
+    pub(crate) device: Device,
     valid_device: Device,
     /// The net on the autodiff device, trained in place.
     pub(crate) model: Net,
@@ -81,11 +82,16 @@ fn mix(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// The device of `backend`; `NetConfig`'s check refuses a backend this build leaves out.
 fn plain_device(backend: Backend) -> Device {
     match backend {
+        #[cfg(feature = "flex")]
         Backend::Flex => Device::flex(),
+        #[cfg(feature = "ndarray")]
         #[allow(deprecated)] // burn-ndarray is deprecated upstream; the design card still names it.
         Backend::NdArray => Device::ndarray(),
+        #[allow(unreachable_patterns)]
+        other => unreachable!("the config check refuses backend {other:?} in this build"),
     }
 }
 
@@ -297,7 +303,7 @@ impl NetLearner {
     }
 
     /// The minibatch loss: data term, L2 and the concrete-dropout regulariser (N = `n_total`).
-    fn loss(&self, model: &Net, x: Tensor<2>, y: Tensor<2>, noise: &Noise, n_total: usize) -> Tensor<1> {
+    pub(crate) fn loss(&self, model: &Net, x: Tensor<2>, y: Tensor<2>, noise: &Noise, n_total: usize) -> Tensor<1> {
         let rows = x.dims()[0] as f32;
         let feats = model.features(x, &self.config().obs_shape);
         let out = model.forward_dense(feats, noise);

@@ -1,14 +1,18 @@
 #![doc = include_str!("../README.md")]
 //!
 //! ## Feature flags
-//! - `flex` (default): burn-flex is the default [`Backend`].
-//! - `ndarray`: burn-ndarray is the default [`Backend`] (when `flex` is off). Both backends are
-//!   compiled either way and selectable per learner through [`NetConfig::backend`].
+//! Each CPU backend of burn sits behind its own feature; both are on by default and selectable per
+//! learner through [`NetConfig::backend`]. A config naming a backend this build leaves out fails
+//! its check, naming the feature to enable.
+//! - `flex` (default): burn-flex, pure Rust, the default [`Backend`].
+//! - `ndarray` (default): burn-ndarray, the default [`Backend`] when `flex` is off.
 
 mod config;
 mod denormals;
 mod error;
 mod learner;
+#[cfg(test)]
+mod loss_tests;
 mod net;
 mod persist;
 

@@ -1,6 +1,6 @@
 //! Saving and loading a learner (config, seed, counters, weights and Adam state) in one file.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use burn::module::Module;
 use burn::store::ModuleRecord;
@@ -55,8 +55,19 @@ impl NetLearner {
     /// state, so that a loaded learner predicts and trains on exactly as this one would.
     pub fn save(&self, path: impl AsRef<Path>) -> Result<(), NetsError> {
         let path = path.as_ref();
-        let bad = |reason: String| NetsError::BadFile {
+        let bytes = self.to_bytes()?;
+        std::fs::write(path, bytes).map_err(|source| NetsError::Io {
+            action: "write",
             path: path.to_path_buf(),
+            source,
+        })
+    }
+
+    /// The bytes [`save`](Self::save) writes, for callers that write files their own way
+    /// (atomically, with fsync).
+    pub fn to_bytes(&self) -> Result<Vec<u8>, NetsError> {
+        let bad = |reason: String| NetsError::BadFile {
+            path: PathBuf::from("<learner being encoded>"),
             reason,
         };
         let header = Header {
@@ -80,25 +91,27 @@ impl NetLearner {
         section(&mut out, &header);
         section(&mut out, &model);
         section(&mut out, &optim);
-        std::fs::write(path, out).map_err(|source| NetsError::Io {
-            action: "write",
-            path: path.to_path_buf(),
-            source,
-        })
+        Ok(out)
     }
 
     /// Reads a learner written by [`save`](Self::save).
     pub fn load(path: impl AsRef<Path>) -> Result<Self, NetsError> {
         let path = path.as_ref();
-        let bad = |reason: String| NetsError::BadFile {
-            path: path.to_path_buf(),
-            reason,
-        };
         let bytes = std::fs::read(path).map_err(|source| NetsError::Io {
             action: "read",
             path: path.to_path_buf(),
             source,
         })?;
+        Self::from_bytes(&bytes, path)
+    }
+
+    /// Reads a learner from the bytes of [`to_bytes`](Self::to_bytes); `path` names where they
+    /// came from in errors.
+    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, NetsError> {
+        let bad = |reason: String| NetsError::BadFile {
+            path: path.to_path_buf(),
+            reason,
+        };
         let mut input = bytes
             .strip_prefix(MAGIC.as_slice())
             .ok_or_else(|| bad("it does not start with the il-nets marker".into()))?;

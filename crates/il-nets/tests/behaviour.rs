@@ -5,6 +5,12 @@ use il_core::{Action, Committee, Driver, LabelledSet, Learner, Observation, Poli
 use il_nets::{Backend, DropoutConfig, GaussianLoss, HeadConfig, NetConfig, NetLearner, NetsError, TrainConfig};
 use rand::{RngExt, SeedableRng};
 
+/// A learner of the thesis's experiments, as `data/experiments` defines it: the defaults of figure
+/// `figure`, with method `method`'s overrides when given.
+fn experiment_learner(figure: &str, method: Option<&str>) -> NetConfig {
+    serde_json::from_value(il_experiments::learner(figure, method).unwrap()).unwrap()
+}
+
 fn rng(seed: u64) -> SeededRng {
     SeededRng::seed_from_u64(seed)
 }
@@ -378,7 +384,7 @@ fn greedy_from_the_mean_of_passes_is_seeded() {
 
 #[test]
 fn bad_input_is_an_error_naming_what_is_wrong() {
-    let mut l = NetLearner::new(NetConfig::lunar_lander(), 0).unwrap();
+    let mut l = NetLearner::new(experiment_learner("lunar-lander", None), 0).unwrap();
     let err = l.act(&Observation::vector(vec![0.0; 7])).unwrap_err().to_string();
     assert!(err.contains("[7]") && err.contains("[8]"), "{err}");
     let mut nan = vec![0.0; 8];
@@ -395,11 +401,11 @@ fn bad_input_is_an_error_naming_what_is_wrong() {
     assert!(err.contains("observation 1"), "{err}");
     let err = l.committee(&[], &mut rng(0)).unwrap_err().to_string();
     assert!(err.contains("at least one state"), "{err}");
-    let mut g = NetLearner::new(NetConfig::fetch(28, false), 0).unwrap();
+    let mut g = NetLearner::new(experiment_learner("fetch-pick-and-place", None), 0).unwrap();
     let wrong_dims = set(&[(vec![0.0; 28], Action::Continuous(vec![0.0; 3]))]);
     let err = g.update(&wrong_dims, &mut rng(0)).unwrap_err().to_string();
     assert!(err.contains("4 finite continuous values"), "{err}");
-    let mut c = NetConfig::lunar_lander();
+    let mut c = experiment_learner("lunar-lander", None);
     c.training.learning_rate = -1.0;
     let err = NetLearner::new(c, 0).unwrap_err().to_string();
     assert!(err.contains("training.learning_rate") && err.contains("-1"), "{err}");
@@ -407,7 +413,7 @@ fn bad_input_is_an_error_naming_what_is_wrong() {
 
 #[test]
 fn mse_head_has_no_log_variance_and_plain_rates() {
-    let mut l = NetLearner::new(NetConfig::fetch(28, false), 0).unwrap();
+    let mut l = NetLearner::new(experiment_learner("fetch-pick-and-place", None), 0).unwrap();
     assert!(matches!(
         l.config().head,
         HeadConfig::Gaussian {
@@ -432,7 +438,7 @@ fn mse_head_has_no_log_variance_and_plain_rates() {
 
 #[test]
 fn cnn_trunk_trains_and_predicts_on_stacked_frames() {
-    let mut config = NetConfig::invaders();
+    let mut config = experiment_learner("invaders-pixels", None);
     config.obs_shape = vec![2, 36, 36];
     config.trunk = il_nets::TrunkConfig::NatureCnn { hidden: vec![32] };
     config.committee_passes = 4;

@@ -2,7 +2,7 @@
 //! features, so a config naming a compiled-out selector parses and then says which feature to
 //! enable.
 
-use il_core::ConfigError;
+use il_core::{Check, ConfigError, FieldPath};
 use serde::{Deserialize, Serialize};
 
 /// How a committee's disagreement at one state is measured.
@@ -74,18 +74,18 @@ impl Default for Similarity {
     }
 }
 
-impl Similarity {
-    /// Checks the parameters; `field` is the similarity's path in the config.
-    pub fn check(&self, field: &str) -> Result<(), ConfigError> {
+impl Check for Similarity {
+    type Checked = ();
+
+    /// Checks the parameters; `at` is the similarity's path in the config.
+    fn check_at(&self, at: &FieldPath) -> Result<(), ConfigError> {
         match *self {
-            Similarity::InverseMeanDistance { epsilon } if !(epsilon > 0.0 && epsilon.is_finite()) => Err(
-                ConfigError::new(format!("{field}.epsilon"), epsilon, "must be a positive number"),
-            ),
-            Similarity::Gaussian { bandwidth } if !(bandwidth > 0.0 && bandwidth.is_finite()) => Err(ConfigError::new(
-                format!("{field}.bandwidth"),
-                bandwidth,
-                "must be a positive number",
-            )),
+            Similarity::InverseMeanDistance { epsilon } if !(epsilon > 0.0 && epsilon.is_finite()) => {
+                Err(at.field("epsilon").error(epsilon, "must be a positive number"))
+            }
+            Similarity::Gaussian { bandwidth } if !(bandwidth > 0.0 && bandwidth.is_finite()) => {
+                Err(at.field("bandwidth").error(bandwidth, "must be a positive number"))
+            }
             _ => Ok(()),
         }
     }
@@ -156,8 +156,22 @@ impl SelectorConfig {
         )
     }
 
-    /// Checks every value; `field` is the selector's path in the enclosing config.
-    pub fn check(&self, field: &str) -> Result<(), ConfigError> {
+    /// An error unless this selector ranks states by a utility; it names the `name` field below
+    /// `at`, with `reason` saying what needs the utility.
+    pub(crate) fn require_utility(&self, at: &FieldPath, reason: &str) -> Result<(), ConfigError> {
+        if self.has_utility() {
+            Ok(())
+        } else {
+            Err(at.field("name").error(self.name(), reason))
+        }
+    }
+}
+
+impl Check for SelectorConfig {
+    type Checked = ();
+
+    /// Checks every value; `at` is the selector's path in the enclosing config (`selector`).
+    fn check_at(&self, at: &FieldPath) -> Result<(), ConfigError> {
         if let SelectorConfig::Density {
             inner,
             weight,
@@ -165,32 +179,103 @@ impl SelectorConfig {
             features,
         } = self
         {
-            if !inner.has_utility() {
-                return Err(ConfigError::new(
-                    format!("{field}.inner.name"),
-                    inner.name(),
-                    "density weighting needs a selector with a utility: qbc, uncertainty or density",
-                ));
-            }
-            inner.check(&format!("{field}.inner"))?;
+            let inner_at = at.field("inner");
+            inner.require_utility(
+                &inner_at,
+                "density weighting needs a selector with a utility: qbc, uncertainty or density",
+            )?;
+            inner.check_at(&inner_at)?;
             if !(weight.is_finite() && *weight >= 0.0) {
-                return Err(ConfigError::new(
-                    format!("{field}.weight"),
-                    weight,
-                    "must be a finite number >= 0",
-                ));
+                return Err(at.field("weight").error(weight, "must be a finite number >= 0"));
             }
-            similarity.check(&format!("{field}.similarity"))?;
+            similarity.check_at(&at.field("similarity"))?;
             if let Some((start, end)) = features
                 && start >= end
             {
-                return Err(ConfigError::new(
-                    format!("{field}.features"),
-                    format!("[{start}, {end}]"),
-                    "must be a non-empty range [start, end)",
-                ));
+                return Err(at
+                    .field("features")
+                    .error(format!("[{start}, {end}]"), "must be a non-empty range [start, end)"));
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn error_at(json: &str, at: &FieldPath) -> String {
+        let config: SelectorConfig = serde_json::from_str(json).unwrap();
+        config.check_at(at).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn errors_name_the_field_below_the_selector_path_and_the_value() {
+        let selector = FieldPath::root().field("selector");
+        assert_eq!(
+            error_at(r#"{"name": "density", "inner": {"name": "uniform"}}"#, &selector),
+            "invalid config field `selector.inner.name` = uniform: \
+             density weighting needs a selector with a utility: qbc, uncertainty or density"
+        );
+        assert_eq!(
+            error_at(
+                r#"{"name": "density", "inner": {"name": "qbc"}, "weight": -1.0}"#,
+                &selector
+            ),
+            "invalid config field `selector.weight` = -1: must be a finite number >= 0"
+        );
+        assert_eq!(
+            error_at(
+                r#"{"name": "density", "inner": {"name": "qbc"}, "features": [3, 3]}"#,
+                &selector
+            ),
+            "invalid config field `selector.features` = [3, 3]: must be a non-empty range [start, end)"
+        );
+        assert_eq!(
+            error_at(
+                r#"{"name": "density", "inner": {"name": "density", "inner": {"name": "qbc"},
+                    "similarity": {"kind": "gaussian", "bandwidth": 0.0}}}"#,
+                &selector
+            ),
+            "invalid config field `selector.inner.similarity.bandwidth` = 0: must be a positive number"
+        );
+        assert_eq!(
+            error_at(
+                r#"{"name": "density", "inner": {"name": "density", "inner": {"name": "all"}}}"#,
+                &FieldPath::root().field("score_with")
+            ),
+            "invalid config field `score_with.inner.inner.name` = all: \
+             density weighting needs a selector with a utility: qbc, uncertainty or density"
+        );
+        for ok in [
+            r#"{"name": "all"}"#,
+            r#"{"name": "uniform"}"#,
+            r#"{"name": "qbc", "measure": "entropy"}"#,
+            r#"{"name": "density", "inner": {"name": "uncertainty"}, "weight": 0.0, "features": [0, 2]}"#,
+        ] {
+            let config: SelectorConfig = serde_json::from_str(ok).unwrap();
+            assert_eq!(config.check(), Ok(()), "{ok}");
+        }
+    }
+
+    #[test]
+    fn similarity_parameters_must_be_positive_and_finite() {
+        let at = FieldPath::root().field("similarity");
+        let err = Similarity::InverseMeanDistance { epsilon: 0.0 }
+            .check_at(&at)
+            .unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "invalid config field `similarity.epsilon` = 0: must be a positive number"
+        );
+        let err = Similarity::Gaussian { bandwidth: f64::NAN }.check_at(&at).unwrap_err();
+        assert_eq!(
+            (err.field.as_str(), err.value.as_str()),
+            ("similarity.bandwidth", "NaN")
+        );
+        assert!(Similarity::default().check().is_ok());
+        assert!(Similarity::MeanInverseDistance.check().is_ok());
+        assert!(Similarity::Gaussian { bandwidth: 0.3 }.check().is_ok());
     }
 }

@@ -2,10 +2,10 @@
 //! the pool, raised to a weight, so outliers lose to states the learner is likely to meet.
 
 use crate::config::Similarity;
-use crate::rank::{Utility, select_top};
+use crate::rank::Utility;
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, Par};
-use il_core::{Learner, Pool, SeededRng, SelectError, Selection, Selector};
+use il_core::{Learner, Pool, SeededRng, SelectError};
 
 /// Rows of the distance matrix computed at once, to bound memory on large pools.
 const BLOCK_ROWS: usize = 512;
@@ -73,7 +73,7 @@ pub struct DensityWeighted<U> {
 impl<U: Utility> DensityWeighted<U> {
     /// Density weighting of `inner` with weight `gamma` and the default similarity.
     pub fn new(inner: U, weight: f64) -> Self {
-        let name = format!("{}+density", inner.utility_name());
+        let name = format!("{}+density", inner.name());
         DensityWeighted {
             inner,
             weight,
@@ -97,8 +97,8 @@ impl<U: Utility> DensityWeighted<U> {
 }
 
 impl<U: Utility> Utility for DensityWeighted<U> {
-    fn utility_name(&self) -> String {
-        self.name.clone()
+    fn name(&self) -> &str {
+        &self.name
     }
 
     fn utilities(
@@ -126,25 +126,10 @@ impl<U: Utility> Utility for DensityWeighted<U> {
     }
 }
 
-impl<U: Utility> Selector for DensityWeighted<U> {
-    fn name(&self) -> &str {
-        &self.name
-    }
-
-    fn select(
-        &mut self,
-        pool: &Pool,
-        learner: &mut dyn Learner,
-        budget: usize,
-        rng: &mut SeededRng,
-    ) -> Result<Selection, SelectError> {
-        select_top(self, pool, learner, budget, rng)
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use il_core::Check;
 
     #[test]
     fn distances_from_the_matrix_product_match_direct_ones() {
@@ -183,9 +168,8 @@ mod tests {
 
     #[test]
     fn bad_similarity_parameters_name_the_field() {
-        let err = Similarity::Gaussian { bandwidth: 0.0 }
-            .check("selector.similarity")
-            .unwrap_err();
+        let at = il_core::FieldPath::root().field("selector").field("similarity");
+        let err = Similarity::Gaussian { bandwidth: 0.0 }.check_at(&at).unwrap_err();
         assert_eq!(err.field, "selector.similarity.bandwidth");
     }
 }

@@ -1,3 +1,4 @@
+//! Query selectors for QE-DAgger, one cargo feature each.
 // The README example uses QBC; without that feature the crate docs are the sections below.
 #![cfg_attr(feature = "qbc", doc = include_str!("../README.md"))]
 //!
@@ -9,27 +10,36 @@
 //! - `uncertainty`: [`Uncertainty`], MC-dropout variance of continuous actions.
 //! - `density`: [`DensityWeighted`], density weighting of any utility (pulls in faer).
 //!
-//! [`build`] turns a [`SelectorConfig`] into a selector, and names the feature to enable when
-//! the selector was compiled out.
+//! ## Composition
+//! `Qbc`, `Uncertainty` and `DensityWeighted` are [`Utility`]s; [`TopB`] makes any utility the
+//! selector of its B best states, and [`Scored`] scores another selector's picks with one.
+//!
+//! ## Building from configs
+//! [`build`] turns a [`SelectorConfig`] into a selector, [`build_utility`] into a utility, and
+//! [`build_with_score`] a selector with a `score_with` utility; each checks the config first,
+//! with errors naming the field's path, and names the feature to enable when the selector was
+//! compiled out.
 
-pub mod config;
-pub mod rank;
-pub mod registry;
+mod config;
+mod rank;
+mod registry;
+mod scored;
 
 #[cfg(feature = "all")]
-pub mod all;
+mod all;
 #[cfg(feature = "density")]
-pub mod density;
+mod density;
 #[cfg(feature = "qbc")]
-pub mod qbc;
+mod qbc;
 #[cfg(feature = "uncertainty")]
-pub mod uncertainty;
+mod uncertainty;
 #[cfg(feature = "uniform")]
-pub mod uniform;
+mod uniform;
 
 pub use config::{QbcMeasure, SelectorConfig, Similarity, VarianceRule};
-pub use rank::{Utility, select_top, top_b};
-pub use registry::{BoxedSelector, BuildError, build};
+pub use rank::{TopB, Utility, committee_for, select_top, top_b};
+pub use registry::{BoxedSelector, BoxedUtility, BuildError, build, build_at, build_utility, build_with_score};
+pub use scored::Scored;
 
 #[cfg(feature = "all")]
 pub use all::All;
@@ -42,5 +52,11 @@ pub use uncertainty::{Uncertainty, mean_variances};
 #[cfg(feature = "uniform")]
 pub use uniform::Uniform;
 
+#[cfg(test)]
+mod adapter_tests;
+#[cfg(test)]
+mod formula_tests;
+#[cfg(test)]
+mod loop_tests;
 #[cfg(test)]
 mod tests;

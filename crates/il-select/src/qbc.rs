@@ -1,8 +1,8 @@
 //! Query-by-committee over a categorical committee (thesis section 3.1.2, eqs. 3.1-3.2).
 
 use crate::config::QbcMeasure;
-use crate::rank::{Utility, committee_for, select_top};
-use il_core::{Committee, Learner, Pool, SeededRng, SelectError, Selection, Selector};
+use crate::rank::{Utility, committee_for};
+use il_core::{Committee, Learner, Pool, SeededRng, SelectError};
 
 /// Shannon entropy in the given log base of a distribution, with `0 log 0 = 0`.
 fn entropy(p: impl Iterator<Item = f64>, ln_base: f64) -> f64 {
@@ -56,8 +56,9 @@ pub fn consensus_entropy(probs: &[f32], members: usize, classes: usize) -> f64 {
     entropy(consensus(probs, members, classes).into_iter(), 1.0)
 }
 
-/// Selects the B states where the learner's committee (MC-dropout passes) disagrees most.
-/// Needs a learner whose `committee` gives class probabilities (discrete actions).
+/// The disagreement of the learner's committee (MC-dropout passes) at a state; as a selector,
+/// `TopB(Qbc)` labels the B states where it disagrees most. Needs a learner whose `committee`
+/// gives class probabilities (discrete actions).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Qbc {
     /// The disagreement measure.
@@ -72,8 +73,12 @@ impl Qbc {
 }
 
 impl Utility for Qbc {
-    fn utility_name(&self) -> String {
-        self.name().to_string()
+    fn name(&self) -> &str {
+        match self.measure {
+            QbcMeasure::JensenShannon => "qbc-js",
+            QbcMeasure::KlToConsensus => "qbc-kl",
+            QbcMeasure::Entropy => "qbc-entropy",
+        }
     }
 
     fn utilities(
@@ -86,7 +91,7 @@ impl Utility for Qbc {
         let committee = committee_for(pool, states, learner, rng)?;
         let Committee::Categorical(c) = &committee else {
             return Err(SelectError::WrongCommittee {
-                selector: self.utility_name(),
+                selector: self.name().to_string(),
                 needed: "a categorical committee (discrete actions)",
                 got: committee.kind(),
             });
@@ -99,26 +104,6 @@ impl Utility for Qbc {
         Ok((0..c.states())
             .map(|s| f(c.state(s), c.members(), c.classes()))
             .collect())
-    }
-}
-
-impl Selector for Qbc {
-    fn name(&self) -> &str {
-        match self.measure {
-            QbcMeasure::JensenShannon => "qbc-js",
-            QbcMeasure::KlToConsensus => "qbc-kl",
-            QbcMeasure::Entropy => "qbc-entropy",
-        }
-    }
-
-    fn select(
-        &mut self,
-        pool: &Pool,
-        learner: &mut dyn Learner,
-        budget: usize,
-        rng: &mut SeededRng,
-    ) -> Result<Selection, SelectError> {
-        select_top(self, pool, learner, budget, rng)
     }
 }
 

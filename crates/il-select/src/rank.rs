@@ -1,15 +1,17 @@
-//! Shared by the utility-based selectors: the `Utility` trait and top-B ranking.
+//! Shared by the utility-based selectors: the `Utility` trait, top-B ranking and [`TopB`], the one
+//! adapter that makes a selector of any utility.
 
-use il_core::{Committee, Learner, Observation, Pick, Pool, SeededRng, SelectError, Selection};
+use il_core::{Committee, Learner, Observation, Pick, Pool, SeededRng, SelectError, Selection, Selector};
 
 /// A utility over pool states: how much labelling each one is expected to help.
 ///
 /// Implemented by the uncertainty measures ([`Qbc`](crate::Qbc),
 /// [`Uncertainty`](crate::Uncertainty)) and by the [`DensityWeighted`](crate::DensityWeighted)
-/// wrapper, so density weighting composes with any of them.
+/// wrapper, so density weighting composes with any of them. [`TopB`] turns a utility into the
+/// selector that labels the B states of highest utility.
 pub trait Utility {
-    /// A name for configs and records, e.g. `qbc-js`.
-    fn utility_name(&self) -> String;
+    /// The name in records, e.g. `qbc-js`; [`TopB`] gives it as its selector name.
+    fn name(&self) -> &str;
 
     /// The utility of each of `states` (indices of learner-driven pool entries), in that order.
     fn utilities(
@@ -22,8 +24,8 @@ pub trait Utility {
 }
 
 impl<U: Utility + ?Sized> Utility for Box<U> {
-    fn utility_name(&self) -> String {
-        (**self).utility_name()
+    fn name(&self) -> &str {
+        (**self).name()
     }
 
     fn utilities(
@@ -56,6 +58,47 @@ pub fn committee_for(
     Ok(committee)
 }
 
+/// The selector of a utility: it labels the `budget` learner-driven states of highest utility
+/// (see [`select_top`]), under the utility's name.
+///
+/// `TopB(Qbc::default())` is query-by-committee, `TopB(DensityWeighted::new(u, 1.0))` its
+/// density-weighted form.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TopB<U>(pub U);
+
+impl<U: Utility> TopB<U> {
+    /// The selector that ranks by `utility`.
+    pub fn new(utility: U) -> Self {
+        TopB(utility)
+    }
+
+    /// The utility.
+    pub fn utility(&self) -> &U {
+        &self.0
+    }
+
+    /// Gives back the utility.
+    pub fn into_inner(self) -> U {
+        self.0
+    }
+}
+
+impl<U: Utility> Selector for TopB<U> {
+    fn name(&self) -> &str {
+        self.0.name()
+    }
+
+    fn select(
+        &mut self,
+        pool: &Pool,
+        learner: &mut dyn Learner,
+        budget: usize,
+        rng: &mut SeededRng,
+    ) -> Result<Selection, SelectError> {
+        select_top(&mut self.0, pool, learner, budget, rng)
+    }
+}
+
 /// The `budget` states of highest utility among the learner-driven states of `pool`, best first;
 /// ties go to the earlier state. All of them when there are no more than `budget`.
 pub fn select_top<U: Utility + ?Sized>(
@@ -73,7 +116,7 @@ pub fn select_top<U: Utility + ?Sized>(
     if values.len() != states.len() {
         return Err(SelectError::Other(format!(
             "utility `{}` gave {} values for {} states",
-            utility.utility_name(),
+            utility.name(),
             values.len(),
             states.len()
         )));
@@ -81,7 +124,7 @@ pub fn select_top<U: Utility + ?Sized>(
     if let Some(k) = values.iter().position(|u| u.is_nan()) {
         return Err(SelectError::Other(format!(
             "utility `{}` is NaN at pool state {}",
-            utility.utility_name(),
+            utility.name(),
             states[k]
         )));
     }

@@ -38,10 +38,12 @@ impl Learner for Scripted {
     }
 }
 
-fn pool(points: &[&[f32]], drivers: &[Driver]) -> Pool {
+/// A pool of one episode: state `i` is `points[i]` (for learner and expert alike), driven by
+/// `drivers[i]`. The test modules of the crate share it.
+pub(crate) fn pool<P: AsRef<[f32]>>(points: &[P], drivers: &[Driver]) -> Pool {
     let mut pool = Pool::new();
     for (step, (p, d)) in points.iter().zip(drivers).enumerate() {
-        let obs = Observation::vector(p.to_vec());
+        let obs = Observation::vector(p.as_ref().to_vec());
         pool.push(PoolEntry {
             expert_obs: obs.clone(),
             obs,
@@ -78,7 +80,7 @@ fn spread_with_x(s: &[f32]) -> Vec<Vec<f32>> {
 #[cfg(feature = "qbc")]
 mod qbc {
     use super::*;
-    use crate::{Qbc, QbcMeasure};
+    use crate::{Qbc, QbcMeasure, TopB};
 
     #[test]
     fn the_disagreeing_state_wins() {
@@ -87,9 +89,9 @@ mod qbc {
             members: disagree_with_x,
             gaussian: false,
         };
-        let s = select(&mut Qbc::default(), &pool, &mut learner, 1);
+        let s = select(&mut TopB(Qbc::default()), &pool, &mut learner, 1);
         assert_eq!(s.indices(), vec![2]);
-        let ranking = select(&mut Qbc::default(), &pool, &mut learner, 4);
+        let ranking = select(&mut TopB(Qbc::default()), &pool, &mut learner, 4);
         assert_eq!(ranking.indices(), vec![2, 3, 1, 0]);
         // Where all members agree, JS is exactly zero.
         assert_eq!(ranking.picks[3].utility, Some(0.0));
@@ -107,7 +109,7 @@ mod qbc {
                 members: disagree_with_x,
                 gaussian: false,
             };
-            let s = select(&mut Qbc::new(measure), &pool, &mut learner, 1);
+            let s = select(&mut TopB(Qbc::new(measure)), &pool, &mut learner, 1);
             assert_eq!(s.indices(), vec![1], "{measure:?}");
         }
     }
@@ -120,7 +122,7 @@ mod qbc {
             gaussian: true,
         };
         let mut rng = SeedStreams::new(1).rng(Stream::Selection, 1, 0);
-        let err = Qbc::default()
+        let err = TopB(Qbc::default())
             .select(&pool, &mut learner, 1, &mut rng)
             .unwrap_err()
             .to_string();
@@ -137,14 +139,17 @@ mod qbc {
             members: disagree_with_x,
             gaussian: false,
         };
-        assert_eq!(select(&mut Qbc::default(), &pool, &mut learner, 3).indices(), vec![1]);
+        assert_eq!(
+            select(&mut TopB(Qbc::default()), &pool, &mut learner, 3).indices(),
+            vec![1]
+        );
     }
 }
 
 #[cfg(feature = "uncertainty")]
 mod uncertainty {
     use super::*;
-    use crate::{Uncertainty, VarianceRule};
+    use crate::{TopB, Uncertainty, VarianceRule};
 
     #[test]
     fn the_most_uncertain_state_wins_under_both_rules() {
@@ -155,7 +160,7 @@ mod uncertainty {
                 gaussian: true,
             };
             assert_eq!(
-                select(&mut Uncertainty::new(rule), &pool, &mut learner, 2).indices(),
+                select(&mut TopB(Uncertainty::new(rule)), &pool, &mut learner, 2).indices(),
                 vec![1, 2],
                 "{rule:?}"
             );
@@ -166,7 +171,7 @@ mod uncertainty {
 #[cfg(all(feature = "density", feature = "uncertainty"))]
 mod density {
     use super::*;
-    use crate::{DensityWeighted, Similarity, Uncertainty};
+    use crate::{DensityWeighted, Similarity, TopB, Uncertainty};
 
     /// Thesis figure 3.2: the outlier A is the most uncertain state, but B, almost as uncertain
     /// and inside the cluster the learner keeps visiting, is the one worth labelling.
@@ -187,7 +192,7 @@ mod density {
             gaussian: true,
         };
         assert_eq!(
-            select(&mut Uncertainty::default(), &pool, &mut learner, 1).indices(),
+            select(&mut TopB(Uncertainty::default()), &pool, &mut learner, 1).indices(),
             vec![4]
         );
         for sim in [
@@ -195,7 +200,7 @@ mod density {
             Similarity::MeanInverseDistance,
             Similarity::Gaussian { bandwidth: 0.5 },
         ] {
-            let mut weighted = DensityWeighted::new(Uncertainty::default(), 1.0).with_similarity(sim);
+            let mut weighted = TopB(DensityWeighted::new(Uncertainty::default(), 1.0).with_similarity(sim));
             assert_eq!(
                 select(&mut weighted, &pool, &mut learner, 1).indices(),
                 vec![3],
@@ -203,7 +208,7 @@ mod density {
             );
         }
         // Weight 0 turns density weighting off.
-        let mut off = DensityWeighted::new(Uncertainty::default(), 0.0);
+        let mut off = TopB(DensityWeighted::new(Uncertainty::default(), 0.0));
         assert_eq!(select(&mut off, &pool, &mut learner, 1).indices(), vec![4]);
     }
 
@@ -215,8 +220,8 @@ mod density {
             members: |_| vec![vec![1.0], vec![-1.0]],
             gaussian: true,
         };
-        let mut on_first = DensityWeighted::new(Uncertainty::default(), 1.0).with_features(0, 1);
-        let mut on_second = DensityWeighted::new(Uncertainty::default(), 1.0).with_features(1, 2);
+        let mut on_first = TopB(DensityWeighted::new(Uncertainty::default(), 1.0).with_features(0, 1));
+        let mut on_second = TopB(DensityWeighted::new(Uncertainty::default(), 1.0).with_features(1, 2));
         assert_eq!(
             *select(&mut on_first, &pool, &mut learner, 3).indices().last().unwrap(),
             2
@@ -292,30 +297,66 @@ mod uniform {
     }
 }
 
+/// Whether this build has the il-select feature `name`.
+fn enabled(name: &str) -> bool {
+    match name {
+        "all" => cfg!(feature = "all"),
+        "uniform" => cfg!(feature = "uniform"),
+        "qbc" => cfg!(feature = "qbc"),
+        "uncertainty" => cfg!(feature = "uncertainty"),
+        "density" => cfg!(feature = "density"),
+        other => panic!("no feature {other}"),
+    }
+}
+
 #[test]
 fn budget_larger_than_the_pool_labels_everything_for_every_selector() {
     let pool = pool(
         &[&[0.1], &[0.7], &[-0.3]],
         &[Driver::Learner, Driver::Expert, Driver::Learner],
     );
-    let configs = [
-        r#"{"name": "all"}"#,
-        r#"{"name": "uniform"}"#,
-        r#"{"name": "qbc"}"#,
-        r#"{"name": "density", "inner": {"name": "qbc"}}"#,
+    // Each config, the features it needs (the outer selector's first), and whether it reads a
+    // gaussian committee. Every config is either built and checked, or refused naming the first
+    // feature it misses: no build of any feature set skips one.
+    let configs: [(&str, &[&str], bool); 6] = [
+        (r#"{"name": "all"}"#, &["all"], false),
+        (r#"{"name": "uniform"}"#, &["uniform"], false),
+        (r#"{"name": "qbc"}"#, &["qbc"], false),
+        (r#"{"name": "uncertainty"}"#, &["uncertainty"], true),
+        (
+            r#"{"name": "density", "inner": {"name": "qbc"}}"#,
+            &["density", "qbc"],
+            false,
+        ),
+        (
+            r#"{"name": "density", "inner": {"name": "uncertainty"}}"#,
+            &["density", "uncertainty"],
+            true,
+        ),
     ];
-    for json in configs {
-        let Ok(mut selector) = crate::build(&serde_json::from_str(json).unwrap()) else {
-            continue;
-        };
-        let mut learner = Scripted {
-            members: disagree_with_x,
-            gaussian: false,
-        };
-        let mut idx = select(&mut selector, &pool, &mut learner, 5).indices();
-        idx.sort_unstable();
-        assert_eq!(idx, vec![0, 2], "{json}");
+    let mut built = 0;
+    for (json, needs, gaussian) in configs {
+        let missing = needs.iter().copied().find(|f| !enabled(f));
+        match (crate::build(&serde_json::from_str(json).unwrap()), missing) {
+            (Ok(mut selector), None) => {
+                let mut learner = Scripted {
+                    members: if gaussian { spread_with_x } else { disagree_with_x },
+                    gaussian,
+                };
+                let mut idx = select(&mut selector, &pool, &mut learner, 5).indices();
+                idx.sort_unstable();
+                assert_eq!(idx, vec![0, 2], "{json}");
+                built += 1;
+            }
+            (Err(err), Some(feature)) => {
+                assert_eq!(err, crate::BuildError::NotCompiled { name: feature, feature }, "{json}")
+            }
+            (Ok(_), Some(feature)) => panic!("{json} was built without the feature `{feature}`"),
+            (Err(err), None) => panic!("{json} was not built: {err}"),
+        }
     }
+    let buildable = configs.iter().filter(|c| c.1.iter().all(|f| enabled(f))).count();
+    assert_eq!(built, buildable);
 }
 
 #[cfg(feature = "all")]
@@ -330,4 +371,167 @@ fn classic_dagger_labels_every_learner_state_whatever_the_budget() {
         gaussian: false,
     };
     assert_eq!(select(&mut crate::All, &pool, &mut learner, 1).indices(), vec![0, 2, 3]);
+}
+
+/// A committee like [`disagree_with_x`] whose second member leans a random extra amount (drawn
+/// from the selection stream) at every state, so utilities depend on the rng's position.
+struct Jittered;
+
+impl Policy for Jittered {
+    fn act(&mut self, _: &Observation) -> Result<Action, LearnerError> {
+        Ok(Action::Discrete(0))
+    }
+}
+
+impl Learner for Jittered {
+    fn update(&mut self, _: &LabelledSet, _: &mut SeededRng) -> Result<UpdateStats, LearnerError> {
+        Ok(UpdateStats::default())
+    }
+
+    fn committee(&mut self, states: &[&Observation], rng: &mut SeededRng) -> Result<Committee, LearnerError> {
+        use il_core::rand::RngExt;
+        let mut flat = Vec::new();
+        for s in states {
+            let d = (s.to_vec()[0] + 0.2 * rng.random::<f32>()).clamp(0.0, 1.0);
+            flat.extend([1.0, 0.0, 1.0 - d, d]);
+        }
+        Ok(Committee::Categorical(CategoricalCommittee::new(
+            states.len(),
+            2,
+            2,
+            flat,
+        )?))
+    }
+}
+
+#[cfg(all(feature = "uniform", feature = "qbc"))]
+mod scored {
+    use super::*;
+    use crate::{BoxedSelector, Qbc, QbcMeasure, Scored, SelectorConfig, TopB, Uniform, Utility, build_with_score};
+    use il_core::FieldPath;
+    use il_core::rand::RngExt;
+
+    fn line_pool() -> Pool {
+        let points: Vec<[f32; 2]> = (0..12).map(|i| [i as f32 / 12.0, (i % 3) as f32]).collect();
+        let refs: Vec<&[f32]> = points.iter().map(|p| p.as_slice()).collect();
+        let drivers: Vec<Driver> = (0..12)
+            .map(|i| if i % 4 == 0 { Driver::Expert } else { Driver::Learner })
+            .collect();
+        pool(&refs, &drivers)
+    }
+
+    /// What xtask's runner did before `Scored` moved here: select, then score the picks from the
+    /// same stream. Returns the selection and the stream's next draw.
+    fn reference(inner: &mut dyn Selector, utility: &mut dyn Utility, seed: u64) -> (Selection, u64) {
+        let pool = line_pool();
+        let mut rng = SeedStreams::new(seed).rng(Stream::Selection, 3, 0);
+        let mut selection = inner.select(&pool, &mut Jittered, 3, &mut rng).unwrap();
+        let picked = selection.indices();
+        if !picked.is_empty() && selection.picks.iter().all(|p| p.utility.is_none()) {
+            let utilities = utility.utilities(&pool, &picked, &mut Jittered, &mut rng).unwrap();
+            for (pick, u) in selection.picks.iter_mut().zip(utilities) {
+                pick.utility = Some(u);
+            }
+        }
+        (selection, rng.random())
+    }
+
+    fn run(selector: &mut BoxedSelector, seed: u64) -> (Selection, u64) {
+        let pool = line_pool();
+        let mut rng = SeedStreams::new(seed).rng(Stream::Selection, 3, 0);
+        let selection = selector.select(&pool, &mut Jittered, 3, &mut rng).unwrap();
+        (selection, rng.random())
+    }
+
+    #[test]
+    fn uniform_picks_are_scored_as_the_runner_scored_them() {
+        let score = SelectorConfig::Qbc {
+            measure: QbcMeasure::JensenShannon,
+        };
+        let mut built = build_with_score(&SelectorConfig::Uniform, Some(&score), &FieldPath::root()).unwrap();
+        assert_eq!(built.name(), "uniform");
+        for seed in 0..5 {
+            let (got, next) = run(&mut built, seed);
+            let (want, want_next) = reference(&mut Uniform, &mut Qbc::default(), seed);
+            assert_eq!(got, want, "seed {seed}");
+            // The same draws: the stream is at the same place afterwards.
+            assert_eq!(next, want_next, "seed {seed}");
+            assert!(got.picks.iter().all(|p| p.utility.is_some()));
+            // Uniform's picks, unchanged by scoring.
+            let mut rng = SeedStreams::new(seed).rng(Stream::Selection, 3, 0);
+            let plain = Uniform.select(&line_pool(), &mut Jittered, 3, &mut rng).unwrap();
+            assert_eq!(got.indices(), plain.indices());
+        }
+    }
+
+    #[test]
+    fn picks_that_carry_utilities_are_left_alone() {
+        let mut scored: BoxedSelector = Box::new(Scored::new(
+            Box::new(TopB(Qbc::default())),
+            Box::new(Qbc::new(QbcMeasure::Entropy)),
+        ));
+        assert_eq!(scored.name(), "qbc-js");
+        let mut plain: BoxedSelector = Box::new(TopB(Qbc::default()));
+        assert_eq!(run(&mut scored, 7), run(&mut plain, 7));
+    }
+
+    #[cfg(feature = "density")]
+    #[test]
+    fn a_density_score_with_builds_and_scores() {
+        use crate::DensityWeighted;
+        let score: SelectorConfig =
+            serde_json::from_str(r#"{"name": "density", "inner": {"name": "qbc"}, "weight": 2.0, "features": [0, 1]}"#)
+                .unwrap();
+        let mut built = build_with_score(&SelectorConfig::Uniform, Some(&score), &FieldPath::root()).unwrap();
+        assert_eq!(built.name(), "uniform");
+        let mut density = DensityWeighted::new(Qbc::default(), 2.0).with_features(0, 1);
+        assert_eq!(density.name(), "qbc-js+density");
+        for seed in 0..5 {
+            let (got, next) = run(&mut built, seed);
+            assert_eq!(
+                (got.clone(), next),
+                reference(&mut Uniform, &mut density, seed),
+                "seed {seed}"
+            );
+            assert_eq!(got.picks.len(), 3);
+            assert!(got.picks.iter().all(|p| p.utility.is_some_and(|u| u.is_finite())));
+        }
+        // Density weighting changed the values: they are not the plain QBC utilities.
+        let (plain_qbc, _) = reference(&mut Uniform, &mut Qbc::default(), 0);
+        assert_ne!(run(&mut built, 0).0, plain_qbc);
+    }
+}
+
+#[cfg(feature = "qbc")]
+#[test]
+fn built_utility_selectors_rank_as_their_utilities_did_before_the_adapter() {
+    // Before `TopB`, each utility's own `Selector::select` was `select_top(self, ..)`; the built,
+    // boxed selectors give the same picks and utilities, draw for draw.
+    use crate::{Qbc, QbcMeasure, Utility, select_top};
+    let pool = learner_pool(&[&[0.3], &[-0.2], &[0.8], &[0.55], &[0.1]]);
+    let draw = |selector: &mut dyn FnMut(&mut SeededRng) -> Selection| {
+        let mut rng = SeedStreams::new(4).rng(Stream::Selection, 2, 0);
+        let selection = selector(&mut rng);
+        (selection, il_core::rand::RngExt::random::<u64>(&mut rng))
+    };
+    #[cfg_attr(not(feature = "density"), allow(unused_mut))]
+    let mut cases: Vec<(&str, Box<dyn Utility>, usize)> = vec![(
+        r#"{"name": "qbc", "measure": "kl_to_consensus"}"#,
+        Box::new(Qbc::new(QbcMeasure::KlToConsensus)),
+        2,
+    )];
+    #[cfg(feature = "density")]
+    cases.push((
+        r#"{"name": "density", "inner": {"name": "qbc"}, "weight": 0.5}"#,
+        Box::new(crate::DensityWeighted::new(Qbc::default(), 0.5)),
+        3,
+    ));
+    for (json, mut utility, budget) in cases {
+        let mut built = crate::build(&serde_json::from_str(json).unwrap()).unwrap();
+        assert_eq!(built.name(), utility.name());
+        let got = draw(&mut |rng| built.select(&pool, &mut Jittered, budget, rng).unwrap());
+        let want = draw(&mut |rng| select_top(&mut utility, &pool, &mut Jittered, budget, rng).unwrap());
+        assert_eq!(got, want, "{json}");
+        assert_eq!(got.0.picks.len(), budget);
+    }
 }

@@ -2,8 +2,8 @@
 //! (thesis section 3.1.3).
 
 use crate::config::VarianceRule;
-use crate::rank::{Utility, committee_for, select_top};
-use il_core::{Committee, Learner, Pool, SeededRng, SelectError, Selection, Selector};
+use crate::rank::{Utility, committee_for};
+use il_core::{Committee, Learner, Pool, SeededRng, SelectError};
 
 /// Per-dimension variance (population, over members) of a `members x dims` block of means.
 pub fn mean_variances(means: &[f32], members: usize, dims: usize) -> Vec<f64> {
@@ -22,8 +22,9 @@ pub fn mean_variances(means: &[f32], members: usize, dims: usize) -> Vec<f64> {
     var
 }
 
-/// Selects the B states where the learner's MC-dropout action means vary most.
-/// Needs a learner whose `committee` gives action means (continuous actions).
+/// The variance of the learner's MC-dropout action means at a state; as a selector,
+/// `TopB(Uncertainty)` labels the B states where they vary most. Needs a learner whose
+/// `committee` gives action means (continuous actions).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Uncertainty {
     /// How per-dimension variances are combined.
@@ -38,8 +39,11 @@ impl Uncertainty {
 }
 
 impl Utility for Uncertainty {
-    fn utility_name(&self) -> String {
-        self.name().to_string()
+    fn name(&self) -> &str {
+        match self.rule {
+            VarianceRule::Sum => "uncertainty",
+            VarianceRule::Norm => "uncertainty-norm",
+        }
     }
 
     fn utilities(
@@ -52,7 +56,7 @@ impl Utility for Uncertainty {
         let committee = committee_for(pool, states, learner, rng)?;
         let Committee::Gaussian(g) = &committee else {
             return Err(SelectError::WrongCommittee {
-                selector: self.utility_name(),
+                selector: self.name().to_string(),
                 needed: "a gaussian committee (continuous actions)",
                 got: committee.kind(),
             });
@@ -66,25 +70,6 @@ impl Utility for Uncertainty {
                 }
             })
             .collect())
-    }
-}
-
-impl Selector for Uncertainty {
-    fn name(&self) -> &str {
-        match self.rule {
-            VarianceRule::Sum => "uncertainty",
-            VarianceRule::Norm => "uncertainty-norm",
-        }
-    }
-
-    fn select(
-        &mut self,
-        pool: &Pool,
-        learner: &mut dyn Learner,
-        budget: usize,
-        rng: &mut SeededRng,
-    ) -> Result<Selection, SelectError> {
-        select_top(self, pool, learner, budget, rng)
     }
 }
 

@@ -9,7 +9,7 @@ use super::constants::{
 
 /// Where an episode starts and what it must reach.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Episode {
+pub(crate) struct Episode {
     /// The block's starting centre (xy), if the task has a block.
     pub block_xy: Option<[f64; 2]>,
     /// The goal.
@@ -19,7 +19,7 @@ pub struct Episode {
 /// Draws an episode as the original does: the block first (redrawn while closer than 0.1 m to
 /// the gripper in xy), then the goal box, then for PickAndPlace whether and how high the goal
 /// is in the air.
-pub fn sample(rng: &mut SeededRng, init_grip: [f64; 3], has_object: bool, target_in_the_air: bool) -> Episode {
+pub(crate) fn sample(rng: &mut SeededRng, init_grip: [f64; 3], has_object: bool, target_in_the_air: bool) -> Episode {
     let block_xy = has_object.then(|| {
         loop {
             let xy = [0, 1].map(|k| init_grip[k] + rng.random_range(-OBJ_RANGE..OBJ_RANGE));

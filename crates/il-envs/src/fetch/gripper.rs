@@ -20,7 +20,7 @@ use super::constants::{
 
 /// State of the grip site: position and velocity in the world frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct GripperServo {
+pub(crate) struct GripperServo {
     /// Grip-site position, metres.
     pub pos: [f64; 3],
     /// Grip-site velocity, m/s.
@@ -29,14 +29,14 @@ pub struct GripperServo {
 
 impl GripperServo {
     /// A gripper at rest at `pos`.
-    pub fn at_rest(pos: [f64; 3]) -> Self {
+    pub(crate) fn at_rest(pos: [f64; 3]) -> Self {
         GripperServo { pos, vel: [0.0; 3] }
     }
 
     /// Lowest height the grip site can reach at horizontal position `xy` with the fingers
     /// `opening` apart (sum of the two finger joint positions): over the table, the fingertips
     /// rest on it; elsewhere, on the floor.
-    pub fn floor_at(xy: [f64; 2], opening: f64) -> f64 {
+    pub(crate) fn floor_at(xy: [f64; 2], opening: f64) -> f64 {
         let reach_x = FINGER_HALF[0];
         let reach_y =
             super::constants::FINGER_BODY_Y - super::constants::FINGER_GEOM_INSET + FINGER_HALF[1] + opening / 2.0;
@@ -50,7 +50,7 @@ impl GripperServo {
     }
 
     /// Advances one physics substep towards `target`.
-    pub fn substep(&mut self, target: [f64; 3], opening: f64) {
+    pub(crate) fn substep(&mut self, target: [f64; 3], opening: f64) {
         for k in 0..3 {
             let acc = GRIPPER_STIFFNESS * (target[k] - self.pos[k]) - GRIPPER_DAMPING * self.vel[k] + GRIPPER_SAG[k];
             self.vel[k] += acc * SUBSTEP;

@@ -10,11 +10,12 @@
 //! `is_success`, and the episode is truncated after 50 steps; it never terminates on its own
 //! unless [`FetchEnv::with_success_hold`] asks for the thesis's early end.
 
-pub mod constants;
-pub mod goals;
-pub mod gripper;
-pub mod observation;
-pub mod scene;
+mod constants;
+mod expert;
+mod goals;
+mod gripper;
+mod observation;
+mod scene;
 
 #[cfg(test)]
 mod tests;
@@ -22,10 +23,14 @@ mod tests;
 use il_core::rand::SeedableRng;
 use il_core::{Action, Env, EnvError, Observation, Reset, SeededRng, Space, SpaceError, Step};
 
-use constants::{ACTION_SCALE, DISTANCE_THRESHOLD, FINGER_CTRL_RANGE, MAX_STEPS, N_SUBSTEPS, TABLE_TOP};
+use constants::{ACTION_SCALE, DISTANCE_THRESHOLD, FINGER_CTRL_RANGE, MAX_STEPS, N_SUBSTEPS};
 use gripper::GripperServo;
 use observation::RobotState;
-use scene::{BlockState, Scene};
+#[cfg(test)]
+use scene::BlockState;
+use scene::Scene;
+
+pub use expert::FetchExpert;
 
 /// Which of the three tasks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -197,7 +202,8 @@ impl FetchEnv {
     }
 
     /// The block's full state (pose and velocities), if the task has one.
-    pub fn block_state(&self) -> Option<BlockState> {
+    #[cfg(test)]
+    pub(crate) fn block_state(&self) -> Option<BlockState> {
         self.scene.block()
     }
 
@@ -213,7 +219,8 @@ impl FetchEnv {
     }
 
     /// Bits of the physics state and the goal, for determinism checks.
-    pub fn state_bits(&self) -> Vec<u64> {
+    #[cfg(test)]
+    pub(crate) fn state_bits(&self) -> Vec<u64> {
         let mut bits: Vec<u64> = self.scene.state_bits().into_iter().map(u64::from).collect();
         bits.extend(
             self.gripper
@@ -323,4 +330,5 @@ impl Env for FetchEnv {
 
 /// Height of the block's centre resting on the table in our scene (the original's is
 /// [`HEIGHT_OFFSET`](constants::HEIGHT_OFFSET), 0.3 mm lower from MuJoCo's soft contact).
-pub const BLOCK_REST_Z: f64 = TABLE_TOP + constants::BLOCK_HALF;
+#[cfg(test)]
+pub(crate) const BLOCK_REST_Z: f64 = constants::TABLE_TOP + constants::BLOCK_HALF;

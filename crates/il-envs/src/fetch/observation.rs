@@ -4,16 +4,16 @@ use super::constants::DT;
 use super::scene::BlockState;
 
 /// Values in Reach's `observation` (without the goal).
-pub const REACH_OBS: usize = 10;
+pub(crate) const REACH_OBS: usize = 10;
 /// Values in Push's and PickAndPlace's `observation` (without the goal).
-pub const OBJECT_OBS: usize = 25;
+pub(crate) const OBJECT_OBS: usize = 25;
 
 /// Four times `f64::EPSILON`, the original's `_EPS4` cut-off.
 const EPS4: f64 = 4.0 * f64::EPSILON;
 
 /// Euler angles of a rotation matrix in the original's convention (`rotations.mat2euler`),
 /// `m[row][col]`, returned as `[x, y, z]`.
-pub fn mat2euler(m: &[[f64; 3]; 3]) -> [f64; 3] {
+pub(crate) fn mat2euler(m: &[[f64; 3]; 3]) -> [f64; 3] {
     let cy = (m[2][2] * m[2][2] + m[1][2] * m[1][2]).sqrt();
     if cy > EPS4 {
         [-m[1][2].atan2(m[2][2]), -(-m[0][2]).atan2(cy), -m[0][1].atan2(m[0][0])]
@@ -24,7 +24,7 @@ pub fn mat2euler(m: &[[f64; 3]; 3]) -> [f64; 3] {
 
 /// The robot's part of the state: grip site and fingers.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct RobotState {
+pub(crate) struct RobotState {
     /// Grip-site position, metres.
     pub grip_pos: [f64; 3],
     /// Grip-site velocity, m/s.
@@ -36,7 +36,7 @@ pub struct RobotState {
 }
 
 /// The original's `observation` vector: 10 values without a block, 25 with one.
-pub fn observation(robot: &RobotState, block: Option<&BlockState>) -> Vec<f64> {
+pub(crate) fn observation(robot: &RobotState, block: Option<&BlockState>) -> Vec<f64> {
     let gv = robot.grip_vel.map(|v| v * DT);
     let fqd = robot.finger_qd.map(|v| v * DT);
     let mut out = Vec::with_capacity(OBJECT_OBS);

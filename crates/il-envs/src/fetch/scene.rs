@@ -50,7 +50,7 @@ struct ServoFinger {
 
 /// The block's state as the observation needs it.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct BlockState {
+pub(crate) struct BlockState {
     /// Centre position, metres.
     pub pos: [f64; 3],
     /// Rotation matrix, row-major (`m[row][col]`).
@@ -62,7 +62,7 @@ pub struct BlockState {
 }
 
 /// The physics scene of one episode.
-pub struct Scene {
+pub(crate) struct Scene {
     world: PhysicsWorld,
     gripper: RigidBodyHandle,
     block: Option<RigidBodyHandle>,
@@ -74,7 +74,7 @@ pub struct Scene {
 impl Scene {
     /// Builds the scene with the grip site at `grip`, the block (if any) resting with its centre
     /// at `block_xy`, and servo fingers if `servo_fingers` (closed at the start).
-    pub fn new(grip: [f64; 3], block_xy: Option<[f64; 2]>, servo_fingers: bool) -> Self {
+    pub(crate) fn new(grip: [f64; 3], block_xy: Option<[f64; 2]>, servo_fingers: bool) -> Self {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -GRAVITY as f32);
         let p = &mut world.integration_parameters;
@@ -161,7 +161,7 @@ impl Scene {
     }
 
     /// Sets the finger servos' targets `[right, left]` (no effect with a blocked gripper).
-    pub fn set_finger_targets(&mut self, targets: [f64; 2]) {
+    pub(crate) fn set_finger_targets(&mut self, targets: [f64; 2]) {
         if let Some(fingers) = &mut self.fingers {
             for (finger, target) in fingers.iter_mut().zip(targets) {
                 finger.target = target;
@@ -180,7 +180,7 @@ impl Scene {
     /// sets each finger where the gripper and its joint position put it, with the gripper's
     /// velocity plus the joint velocity after the servo force `kp (target - q) - kd q'` and the
     /// joint limits; the solver then resolves the finger's contact with the block as a 104 kg body.
-    pub fn substep(&mut self, now: [f64; 3], next: [f64; 3]) {
+    pub(crate) fn substep(&mut self, now: [f64; 3], next: [f64; 3]) {
         let vel = [0, 1, 2].map(|k| (next[k] - now[k]) / SUBSTEP);
         if let Some(fingers) = self.fingers {
             for f in fingers {
@@ -206,7 +206,7 @@ impl Scene {
     }
 
     /// The block's state, if the task has one.
-    pub fn block(&self) -> Option<BlockState> {
+    pub(crate) fn block(&self) -> Option<BlockState> {
         let rb = &self.world.bodies[self.block?];
         let t = rb.translation();
         let m = Mat3::from_quat(*rb.rotation());
@@ -223,7 +223,7 @@ impl Scene {
 
     /// Finger joint positions and velocities `([q_r, q_l], [qd_r, qd_l])` relative to the
     /// gripper; zero with a blocked gripper.
-    pub fn fingers(&self) -> ([f64; 2], [f64; 2]) {
+    pub(crate) fn fingers(&self) -> ([f64; 2], [f64; 2]) {
         let Some(fingers) = self.fingers else {
             return ([0.0; 2], [0.0; 2]);
         };
@@ -240,7 +240,8 @@ impl Scene {
     }
 
     /// Bits of every body's pose and velocity, in insertion order, for determinism checks.
-    pub fn state_bits(&self) -> Vec<u32> {
+    #[cfg(test)]
+    pub(crate) fn state_bits(&self) -> Vec<u32> {
         let mut bits = Vec::new();
         for (_, rb) in self.world.rigid_bodies() {
             let t = rb.translation();

@@ -1,17 +1,25 @@
 //! Invaders: a Space Invaders game of our own with the Atari interface of the DeepMind
 //! preprocessing (6 actions, frame skip 4 with a max over the last two frames, 84 × 84 grayscale
-//! frames stacked 4 deep, random no-op starts), after `shared/specs/invaders.md`.
+//! frames stacked 4 deep, random no-op starts), after `docs/specs/invaders.md`.
 //!
-//! The game rules are in [`game`], the native frame in [`render`], the resize in
-//! [`preprocess`]. The learner sees stacked frames ([`ObsKind::Pixels`], the default) or a
-//! compact feature vector ([`ObsKind::State`]); the expert always sees the whole game state,
-//! encoded by [`InvadersState::to_expert_obs`].
+//! The game rules are in `game` (the formation in `formation`, the look-ahead in `forecast`),
+//! the native frame in `render`, the resize in `preprocess`. The learner sees stacked frames
+//! ([`ObsKind::Pixels`], the default) or a compact feature vector ([`ObsKind::State`]); the
+//! expert (`expert`) always sees the whole game state, encoded by `expert_obs`.
 
-pub mod game;
-pub mod preprocess;
-pub mod render;
+mod expert;
+mod expert_obs;
+mod forecast;
+mod formation;
+mod game;
+mod preprocess;
+mod render;
 #[cfg(test)]
 mod tests;
+
+pub use expert::InvadersExpert;
+pub use formation::Formation;
+pub use game::InvadersState;
 
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -19,29 +27,31 @@ use std::sync::Arc;
 use il_core::rand::{RngExt, SeedableRng};
 use il_core::{Action, Env, EnvError, Observation, Reset, SeededRng, Space, Step};
 
-use game::{CANNON_MAX, CANNON_MIN, COLS, HEIGHT, MAX_BOMBS, MYSTERY_GAP, ROWS, SHIELD_COLS, SHIELD_ROWS, WIDTH};
-pub use game::{Formation, Input, InvadersState, ShotEnd};
+use game::{
+    CANNON_MAX, CANNON_MIN, COLS, HEIGHT, Input, MAX_BOMBS, MYSTERY_GAP, ROWS, SHIELD_COLS, SHIELD_ROWS, WIDTH,
+};
 use preprocess::{Preprocess, SIZE};
 
 /// Frames per agent step.
-pub const FRAME_SKIP: usize = 4;
+pub(crate) const FRAME_SKIP: usize = 4;
 /// Processed frames in one observation.
-pub const STACK: usize = 4;
+pub(crate) const STACK: usize = 4;
 /// Most no-op steps after a reset (drawn uniformly from `0..=NOOP_MAX`).
-pub const NOOP_MAX: u32 = 30;
+pub(crate) const NOOP_MAX: u32 = 30;
 /// Episode cap in agent steps (108,000 frames).
-pub const MAX_STEPS: usize = 27_000;
+pub(crate) const MAX_STEPS: usize = 27_000;
 /// The actions, in the Atari order.
-pub const ACTIONS: [&str; 6] = ["NOOP", "FIRE", "RIGHT", "LEFT", "RIGHTFIRE", "LEFTFIRE"];
+pub(crate) const ACTIONS: [&str; 6] = ["NOOP", "FIRE", "RIGHT", "LEFT", "RIGHTFIRE", "LEFTFIRE"];
 /// Length of the compact feature vector of [`ObsKind::State`].
-pub const STATE_FEATURES: usize = 8 + 3 * MAX_BOMBS + 2 * COLS + 5 + 3 * 4;
+pub(crate) const STATE_FEATURES: usize = 8 + 3 * MAX_BOMBS + 2 * COLS + 5 + 3 * 4;
 
 /// What the learner observes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ObsKind {
     /// The last 4 processed frames, shape `[4, 84, 84]`, u8 frames read as `byte / 255`.
     Pixels,
-    /// A compact feature vector of [`STATE_FEATURES`] values in `[-1, 1]` (see [`features`]).
+    /// A compact feature vector of 55 values in `[-1, 1]`: the cannon, the shot, lives, wave,
+    /// the mystery ship, the bombs, each column's lowest invader, the formation and the shields.
     State,
 }
 
@@ -74,6 +84,17 @@ impl std::fmt::Debug for Invaders {
 }
 
 impl Invaders {
+    /// Width of a native frame, pixels.
+    pub const NATIVE_WIDTH: usize = WIDTH;
+    /// Height of a native frame, pixels.
+    pub const NATIVE_HEIGHT: usize = HEIGHT;
+
+    /// The display colour (RGB) of a gray level of [`native_frame`](Self::native_frame): each
+    /// kind of object has its own level, shown in its own colour.
+    pub fn colour(level: u8) -> [u8; 3] {
+        render::colour(level)
+    }
+
     /// The pixel variant (registered as `invaders`).
     pub fn pixels() -> Self {
         Self::new(ObsKind::Pixels)
@@ -84,7 +105,7 @@ impl Invaders {
         Self::new(ObsKind::State)
     }
 
-    /// Either variant, with the [`MAX_STEPS`] cap.
+    /// Either variant, truncated after 27,000 agent steps (108,000 frames).
     pub fn new(kind: ObsKind) -> Self {
         let obs_space = match kind {
             ObsKind::Pixels => {
@@ -114,7 +135,7 @@ impl Invaders {
         }
     }
 
-    /// Truncates episodes after `max_steps` agent steps instead of [`MAX_STEPS`] (for short
+    /// Truncates episodes after `max_steps` agent steps instead of 27,000 (for short
     /// tests and quick evaluations); fails on 0.
     pub fn with_max_steps(mut self, max_steps: usize) -> Result<Self, EnvError> {
         if max_steps == 0 {
@@ -139,14 +160,15 @@ impl Invaders {
         self.noops
     }
 
-    /// The current native 210 × 160 frame (gray levels of [`render`]).
+    /// The current native frame, [`NATIVE_HEIGHT`](Self::NATIVE_HEIGHT) rows of
+    /// [`NATIVE_WIDTH`](Self::NATIVE_WIDTH) gray levels (see [`colour`](Self::colour)).
     pub fn native_frame(&self) -> Vec<u8> {
         let mut out = vec![0; WIDTH * HEIGHT];
         render::draw(&self.state, &mut out);
         out
     }
 
-    /// Plays one agent step: the input for [`FRAME_SKIP`] frames, the last two drawn (only for
+    /// Plays one agent step: the input for `FRAME_SKIP` frames, the last two drawn (only for
     /// pixels). Returns the points scored.
     fn advance(&mut self, input: Input) -> u32 {
         let mut points = 0;
@@ -199,7 +221,7 @@ impl Invaders {
 /// (in flight, x, y), lives, wave, the mystery ship (crossing, x), the bombs (in flight, x, y),
 /// each column's lowest invader (any alive, bottom y), the formation (x, y, direction, share
 /// alive, march clock), and the intact share of each quarter of each shield.
-pub fn features(s: &InvadersState) -> Vec<f32> {
+pub(crate) fn features(s: &InvadersState) -> Vec<f32> {
     let (w, h) = (WIDTH as f32, HEIGHT as f32);
     let b = |x: bool| if x { 1.0 } else { 0.0 };
     let mut v = Vec::with_capacity(STATE_FEATURES);
@@ -236,7 +258,7 @@ pub fn features(s: &InvadersState) -> Vec<f32> {
         f.y as f32 / h,
         f.dir as f32,
         f.count() as f32 / (ROWS * COLS) as f32,
-        (f.timer as f32 / game::march_interval(f.count(), s.wave) as f32).min(1.0),
+        (f.timer as f32 / formation::march_interval(f.count(), s.wave) as f32).min(1.0),
     ]);
     for shield in &s.shields {
         for q in 0..4 {

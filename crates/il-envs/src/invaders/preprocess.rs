@@ -8,7 +8,7 @@
 use super::game::{HEIGHT, WIDTH};
 
 /// Side of a processed frame.
-pub const SIZE: usize = 84;
+pub(crate) const SIZE: usize = 84;
 
 /// Precomputed area-average taps of one axis: for each output index, the input range it covers
 /// and one weight per input in it.
@@ -45,7 +45,7 @@ impl Taps {
 /// The resize from a native frame to an 84 × 84 one, with its scratch buffers (so the step loop
 /// does not allocate).
 #[derive(Clone, Debug)]
-pub struct Preprocess {
+pub(crate) struct Preprocess {
     cols: Taps,
     rows: Taps,
     /// The horizontally resized rows, `HEIGHT * SIZE`.
@@ -67,7 +67,7 @@ impl Default for Preprocess {
 
 impl Preprocess {
     /// Resizes a native frame into `out` (`SIZE * SIZE` bytes).
-    pub fn resize(&mut self, src: &[u8], out: &mut [u8]) {
+    pub(crate) fn resize(&mut self, src: &[u8], out: &mut [u8]) {
         assert_eq!(src.len(), WIDTH * HEIGHT, "Preprocess::resize needs a native frame");
         assert_eq!(out.len(), SIZE * SIZE, "Preprocess::resize writes an 84 x 84 frame");
         for (row, tmp) in src.chunks_exact(WIDTH).zip(self.tmp.chunks_exact_mut(SIZE)) {
@@ -93,7 +93,7 @@ impl Preprocess {
     }
 
     /// The pixel-wise max of two native frames, resized into `out`.
-    pub fn max_resize(&mut self, a: &[u8], b: &[u8], out: &mut [u8]) {
+    pub(crate) fn max_resize(&mut self, a: &[u8], b: &[u8], out: &mut [u8]) {
         let mut max = std::mem::take(&mut self.max);
         for ((m, &x), &y) in max.iter_mut().zip(a).zip(b) {
             *m = x.max(y);

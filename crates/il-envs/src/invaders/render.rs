@@ -1,6 +1,6 @@
 //! Drawing the game state into a native 210 × 160 grayscale frame, Atari style.
 //!
-//! Each kind of object has its own gray level ([`LEVELS`]), so a frame is also a colour-indexed
+//! Each kind of object has its own gray level, so a frame is also a colour-indexed
 //! image: [`colour`] maps a level back to a display colour for the render command.
 
 use super::game::{
@@ -9,28 +9,26 @@ use super::game::{
 };
 
 /// Gray level of the background.
-pub const BACKGROUND: u8 = 0;
+pub(crate) const BACKGROUND: u8 = 0;
 /// Gray level of the ground line.
-pub const GROUND: u8 = 90;
+pub(crate) const GROUND: u8 = 90;
 /// Gray level of the shields.
-pub const SHIELD: u8 = 110;
+pub(crate) const SHIELD: u8 = 110;
 /// Gray level of the cannon.
-pub const CANNON: u8 = 140;
+pub(crate) const CANNON: u8 = 140;
 /// Gray level of the score and lives digits.
-pub const DIGITS: u8 = 150;
+pub(crate) const DIGITS: u8 = 150;
 /// Gray level of the mystery ship.
-pub const MYSTERY: u8 = 170;
+pub(crate) const MYSTERY: u8 = 170;
 /// Gray level of the invaders of each row, top row first.
-pub const INVADER: [u8; ROWS] = [230, 230, 200, 200, 180, 180];
+pub(crate) const INVADER: [u8; ROWS] = [230, 230, 200, 200, 180, 180];
 /// Gray level of the bombs.
-pub const BOMB: u8 = 215;
+pub(crate) const BOMB: u8 = 215;
 /// Gray level of the player's shot.
-pub const SHOT: u8 = 255;
-/// Every level a frame uses.
-pub const LEVELS: [u8; 10] = [BACKGROUND, GROUND, SHIELD, CANNON, DIGITS, MYSTERY, 180, 200, 215, 230];
+pub(crate) const SHOT: u8 = 255;
 
 /// Display colour of a gray level drawn by [`draw`] (other levels stay gray).
-pub fn colour(level: u8) -> [u8; 3] {
+pub(crate) fn colour(level: u8) -> [u8; 3] {
     match level {
         BACKGROUND => [0, 0, 0],
         GROUND => [80, 160, 60],
@@ -129,7 +127,7 @@ fn number(out: &mut [u8], mut n: u32, right: i32, y: i32) {
 /// Draws `state` into `out` (`HEIGHT * WIDTH` bytes, row-major). Bombs flicker: they are drawn
 /// on even frames only, as the Atari draws some objects on alternate frames, which is why the
 /// observation is the max of the last two frames.
-pub fn draw(state: &InvadersState, out: &mut [u8]) {
+pub(crate) fn draw(state: &InvadersState, out: &mut [u8]) {
     assert_eq!(out.len(), WIDTH * HEIGHT, "render::draw needs a 210 x 160 buffer");
     out.fill(BACKGROUND);
     number(out, state.score, 56, 1);

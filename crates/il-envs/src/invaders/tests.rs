@@ -1,5 +1,7 @@
 //! Tests of the Invaders rules, observations, frame skip and determinism.
 
+use super::forecast::*;
+use super::formation::*;
 use super::game::*;
 use super::*;
 

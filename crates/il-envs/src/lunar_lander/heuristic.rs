@@ -16,7 +16,7 @@ pub enum LunarLanderHeuristic {
 }
 
 /// The heuristic's two control signals `(angle_todo, hover_todo)` for state `s`.
-pub fn heuristic_todo(s: &[f32; 8]) -> (f32, f32) {
+fn heuristic_todo(s: &[f32; 8]) -> (f32, f32) {
     let angle_targ = (s[0] * 0.5 + s[2] * 1.0).clamp(-0.4, 0.4);
     let hover_targ = 0.55 * s[0].abs();
     let mut angle_todo = (angle_targ - s[4]) * 0.5 - s[5] * 1.0;
@@ -29,7 +29,7 @@ pub fn heuristic_todo(s: &[f32; 8]) -> (f32, f32) {
 }
 
 /// The discrete heuristic's action for state `s`.
-pub fn heuristic_discrete(s: &[f32; 8]) -> usize {
+fn heuristic_discrete(s: &[f32; 8]) -> usize {
     let (angle_todo, hover_todo) = heuristic_todo(s);
     if hover_todo > angle_todo.abs() && hover_todo > 0.05 {
         2
@@ -43,7 +43,7 @@ pub fn heuristic_discrete(s: &[f32; 8]) -> usize {
 }
 
 /// The continuous heuristic's action for state `s`.
-pub fn heuristic_continuous(s: &[f32; 8]) -> [f32; 2] {
+fn heuristic_continuous(s: &[f32; 8]) -> [f32; 2] {
     let (angle_todo, hover_todo) = heuristic_todo(s);
     [
         (hover_todo * 20.0 - 1.0).clamp(-1.0, 1.0),
@@ -76,8 +76,8 @@ impl Expert for LunarLanderHeuristic {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::LunarLander;
     use il_core::{Env, EpisodeLimits, Observation, run_episode};
-    use il_envs::LunarLander;
 
     fn label(expert: LunarLanderHeuristic, s: [f32; 8]) -> Action {
         let obs = Observation::vector(s.to_vec());

@@ -1,11 +1,10 @@
 //! Reproduces the solver-settings table of the il-envs README: the discrete heuristic on
 //! LunarLander under each solver setting, over seeds 0..EPISODES.
 //!
-//! `cargo run -p il-experts --example lunar_solver_sweep -- [EPISODES]` (default 100).
+//! `cargo run -p il-envs --example lunar_solver_sweep -- [EPISODES]` (default 100).
 
 use il_core::{EpisodeLimits, Expert, run_episode};
-use il_envs::lunar_lander::{LunarLander, SolverSettings};
-use il_experts::LunarLanderHeuristic;
+use il_envs::{LunarLander, LunarLanderHeuristic, SolverSettings};
 
 fn main() {
     let episodes: u64 = match std::env::args().nth(1).map(|s| s.parse()) {

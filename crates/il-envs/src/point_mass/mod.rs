@@ -1,22 +1,25 @@
 //! PointMass: a tiny goal-reaching task in the unit square, fast enough for end-to-end tests.
 
+mod expert;
+
+pub use expert::PointMassExpert;
+
 use il_core::rand::{RngExt, SeedableRng};
 use il_core::{Action, Env, EnvError, Observation, Reset, SeededRng, Space, Step};
 
 /// Distance moved by a full action along one axis.
-pub const STEP_SIZE: f32 = 0.1;
+pub(crate) const STEP_SIZE: f32 = 0.1;
 /// The episode ends successfully when the point is this close to the goal.
-pub const GOAL_RADIUS: f32 = 0.1;
+pub(crate) const GOAL_RADIUS: f32 = 0.1;
 /// Time limit in steps.
-pub const MAX_STEPS: usize = 60;
+pub(crate) const MAX_STEPS: usize = 60;
 
 /// A point in `[-1, 1]^2` that must reach a goal.
 ///
 /// Observation `[x, y, goal_x, goal_y]`. The discrete variant has 4 actions (0: +x, 1: -x,
-/// 2: +y, 3: -y), each moving [`STEP_SIZE`]; the continuous one takes `a` in `[-1, 1]^2` and
-/// moves `STEP_SIZE * a`. The reward is minus the distance to the goal after the step; the
-/// episode terminates with success within [`GOAL_RADIUS`] of the goal, and is truncated after
-/// [`MAX_STEPS`] steps. Start and goal are drawn uniformly from `[-0.9, 0.9]^2`, at least 0.8
+/// 2: +y, 3: -y), each moving 0.1; the continuous one takes `a` in `[-1, 1]^2` and moves
+/// `0.1 * a`. The reward is minus the distance to the goal after the step; the episode
+/// terminates with success within 0.1 of the goal, and is truncated after 60 steps. Start and goal are drawn uniformly from `[-0.9, 0.9]^2`, at least 0.8
 /// apart.
 #[derive(Clone, Debug)]
 pub struct PointMass {

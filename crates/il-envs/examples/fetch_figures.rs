@@ -1,14 +1,13 @@
 //! Measures the Fetch figures of the il-envs README: scripted-expert success, episode lengths, steps/s.
 //!
-//! `cargo run --release -p il-experts --example fetch_figures -- [EPISODES]` (default 500 seeds,
+//! `cargo run --release -p il-envs --example fetch_figures -- [EPISODES]` (default 500 seeds,
 //! 0..EPISODES). Success is the original's: `is_success` at the end of the 50-step episode. The
 //! early-end length is the episode length with the thesis's rule (success held 5 steps).
 
 use std::time::Instant;
 
 use il_core::{Env, Expert, Query};
-use il_envs::{FetchEnv, FetchTask};
-use il_experts::FetchExpert;
+use il_envs::{FetchEnv, FetchExpert, FetchTask};
 
 fn main() {
     let episodes: u64 = std::env::args()

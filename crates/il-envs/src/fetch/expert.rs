@@ -5,9 +5,9 @@
 //! grip `[0..3]`, and with a block: block `[3..6]`, block minus grip `[6..9]`, finger joints
 //! `[9..11]`; the goal is the last 3 values.
 
+use super::FetchTask;
+use super::constants::{ACTION_SCALE, BLOCK_HALF, FINGER_HALF};
 use il_core::{Action, Expert, ExpertError, Query};
-use il_envs::fetch::FetchTask;
-use il_envs::fetch::constants::{ACTION_SCALE, BLOCK_HALF, FINGER_HALF};
 
 /// Action per metre of position error: the gripper covers about 65% of its step target per
 /// step, so this closes about 0.65 * 0.6 = 40% of the error each step without overshooting.
@@ -33,13 +33,13 @@ fn vec3(v: &[f64], at: usize) -> [f64; 3] {
 }
 
 /// FetchReach: proportional control of the grip site towards the goal.
-pub fn reach_action(v: &[f64]) -> [f32; 4] {
+fn reach_action(v: &[f64]) -> [f32; 4] {
     towards(vec3(v, 0), vec3(v, 10), 0.0)
 }
 
 /// FetchPush: go behind the block on the line from the goal through the block, above it;
 /// lower onto the table; push along the line, re-aiming at the block's centre every step.
-pub fn push_action(v: &[f64]) -> [f32; 4] {
+fn push_action(v: &[f64]) -> [f32; 4] {
     let (grip, block, goal) = (vec3(v, 0), vec3(v, 3), vec3(v, 25));
     let d = [goal[0] - block[0], goal[1] - block[1]];
     let dist = d[0].hypot(d[1]);
@@ -69,7 +69,7 @@ pub fn push_action(v: &[f64]) -> [f32; 4] {
 }
 
 /// FetchPickAndPlace: open above the block, descend, close, then carry the block to the goal.
-pub fn pick_and_place_action(v: &[f64]) -> [f32; 4] {
+fn pick_and_place_action(v: &[f64]) -> [f32; 4] {
     let (grip, block, rel, goal) = (vec3(v, 0), vec3(v, 3), vec3(v, 6), vec3(v, 25));
     let gap = v[9] + v[10];
     let rel_xy = rel[0].hypot(rel[1]);
@@ -146,8 +146,8 @@ impl Expert for FetchExpert {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::FetchEnv;
     use il_core::{Env, EpisodeLimits, Observation, run_episode};
-    use il_envs::FetchEnv;
 
     /// Success rate of the expert over `seeds`, and the mean episode length with the thesis's
     /// early end (success held 5 steps).

@@ -2,16 +2,16 @@
 //! reachable target and fires when a shot would hit, all from the privileged game state.
 
 use il_core::{Action, Expert, ExpertError, Query};
-use il_envs::invaders::game::{
-    BOMB_H, BOMB_W, CANNON_H, CANNON_MAX, CANNON_MIN, CANNON_W, CANNON_Y, FLIGHT_FRAMES, GROUND_Y, INVADER_H,
-    MAX_BOMBS, MYSTERY_POINTS, ROW_POINTS, bomb_speed,
+
+use super::forecast::{FLIGHT_FRAMES, ShotEnd};
+use super::game::{
+    CANNON_MAX, CANNON_MIN, CANNON_W, INVADER_H, InvadersState, MAX_BOMBS, bomb_overlaps_cannon, bomb_speed,
 };
-use il_envs::invaders::{InvadersState, ShotEnd};
 
 /// Agent steps of the dodging look-ahead.
-pub const HORIZON: usize = 12;
+const HORIZON: usize = 12;
 /// Frames per agent step (the env's frame skip).
-const SKIP: usize = il_envs::invaders::FRAME_SKIP;
+const SKIP: usize = super::FRAME_SKIP;
 /// Invaders lower than this row get a bonus of one point per pixel when choosing a target.
 const URGENT_Y: i32 = 120;
 /// Positions the cannon can take.
@@ -26,6 +26,10 @@ pub struct InvadersExpert;
 /// For each frame of the look-ahead (index f - 1 for frame f), the bombs' x in the cannon's rows.
 type Danger = [[Option<i32>; MAX_BOMBS]; HORIZON * SKIP];
 
+/// Each bomb's fall, pixel by pixel as the game plays it ([`InvadersState::bomb_pixel`]), on
+/// the shields as they are. A fall ends at a shield or the ground; unlike the game, which checks
+/// the cannon before the ground, the forecast ends at the ground first (a bomb's last pixel,
+/// where it touches both the cannon's rows and the ground, is not counted as danger).
 fn danger(s: &InvadersState) -> Danger {
     let mut d: Danger = [[None; MAX_BOMBS]; HORIZON * SKIP];
     let speed = bomb_speed(s.wave);
@@ -39,11 +43,11 @@ fn danger(s: &InvadersState) -> Danger {
         'fall: for frame in d.iter_mut() {
             for _ in 0..speed {
                 y += 1;
-                let tip = y + BOMB_H - 1;
-                if s.shield_at(bx, tip) || s.shield_at(bx + 1, tip) || tip >= GROUND_Y {
+                let pixel = s.bomb_pixel(bx, y);
+                if pixel.on_shield() || pixel.on_ground {
                     break 'fall;
                 }
-                if tip >= CANNON_Y && y < CANNON_Y + CANNON_H {
+                if pixel.in_cannon_rows {
                     frame[k] = Some(bx);
                 }
             }
@@ -54,10 +58,7 @@ fn danger(s: &InvadersState) -> Danger {
 
 /// Whether a cannon at `x` is hit (with a pixel of margin) by a bomb in frame `f` (from 1).
 fn hit(d: &Danger, f: usize, x: i32) -> bool {
-    d[f - 1]
-        .iter()
-        .flatten()
-        .any(|&bx| bx <= x + CANNON_W && bx + BOMB_W >= x)
+    d[f - 1].iter().flatten().any(|&bx| bomb_overlaps_cannon(bx, x, 1))
 }
 
 fn clamp(x: i32) -> i32 {
@@ -82,17 +83,8 @@ fn safety(d: &Danger, x0: i32) -> (Vec<[bool; SPAN]>, [bool; 3]) {
     (safe, first)
 }
 
-/// Points a shot that ends at `end` scores.
-fn points(end: ShotEnd) -> u32 {
-    match end {
-        ShotEnd::Invader(r, _) => ROW_POINTS[r],
-        ShotEnd::Mystery => MYSTERY_POINTS,
-        ShotEnd::Shield | ShotEnd::Miss => 0,
-    }
-}
-
 /// The Atari action (0 NOOP, 1 FIRE, 2 RIGHT, 3 LEFT, 4 RIGHTFIRE, 5 LEFTFIRE) the expert takes.
-pub fn act(s: &InvadersState) -> usize {
+fn act(s: &InvadersState) -> usize {
     if !s.cannon_active() {
         return 0;
     }
@@ -112,7 +104,7 @@ pub fn act(s: &InvadersState) -> usize {
         }
         let delay = dist.max(busy);
         let (end, flight) = forecast.shot(s, x + CANNON_W / 2, delay);
-        let p = points(end);
+        let p = end.points();
         if p == 0 {
             continue;
         }
@@ -135,7 +127,7 @@ pub fn act(s: &InvadersState) -> usize {
         _ => 2,
     };
     let m = order.into_iter().find(|&m| first[idx(m)]).unwrap_or(want);
-    let fire = s.shot.is_none() && points(forecast.shot(s, clamp(x0 + m) + CANNON_W / 2, 0).0) > 0;
+    let fire = s.shot.is_none() && forecast.shot(s, clamp(x0 + m) + CANNON_W / 2, 0).0.points() > 0;
     match (m, fire) {
         (0, false) => 0,
         (0, true) => 1,
@@ -162,10 +154,10 @@ impl Expert for InvadersExpert {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::invaders::game::{BOMB_H, CANNON_H, CANNON_Y, COLS, Input, ROWS};
+    use crate::invaders::{Invaders, MAX_STEPS, ObsKind};
     use il_core::rand::{RngExt, SeedableRng};
     use il_core::{Env, EpisodeLimits, Observation, SeededRng, run_episode};
-    use il_envs::invaders::game::{COLS, ROWS};
-    use il_envs::invaders::{Invaders, ObsKind};
 
     fn label(s: &InvadersState) -> usize {
         let obs = Observation::vector(s.to_expert_obs());
@@ -175,6 +167,48 @@ mod tests {
         });
         a.unwrap().as_discrete().unwrap()
     }
+
+    #[test]
+    fn the_look_ahead_sees_the_bombs_where_the_game_moves_them() {
+        // The cannon is away (no hits, no new bombs) for longer than the look-ahead; three bombs
+        // fall: onto the middle shield, freely to the ground, and through the cannon's rows now.
+        let mut s = InvadersState::new(100_000);
+        s.respawn = 60;
+        s.bombs[0] = Some((SHIELD_MIDDLE_X, 140));
+        s.bombs[1] = Some((60, 150));
+        s.bombs[2] = Some((100, CANNON_Y - 2));
+        let d = danger(&s);
+        let mut game = s.clone();
+        let mut rng = SeededRng::seed_from_u64(0);
+        let (mut seen_in_rows, mut seen_gone) = ([false; MAX_BOMBS], [false; MAX_BOMBS]);
+        for f in 1..=HORIZON * SKIP {
+            let before = game.bombs;
+            game.tick(Input::from_action(0), &mut rng);
+            for k in 0..3 {
+                match (before[k], game.bombs[k]) {
+                    (Some(_), Some((x, y))) => {
+                        let in_rows = y + BOMB_H > CANNON_Y && y < CANNON_Y + CANNON_H;
+                        if in_rows {
+                            assert_eq!(d[f - 1][k], Some(x), "bomb {k} in frame {f}");
+                            seen_in_rows[k] = true;
+                        }
+                    }
+                    (None, None) => {
+                        assert_eq!(d[f - 1][k], None, "bomb {k} is gone by frame {f}");
+                        seen_gone[k] = true;
+                    }
+                    _ => {}
+                }
+            }
+        }
+        // The shield stopped bomb 0 before the cannon's rows; the others passed them and hit the ground.
+        assert_eq!(seen_in_rows[..3], [false, true, true]);
+        assert_eq!(seen_gone[..3], [true, true, true]);
+        assert!(d.iter().all(|frame| frame[0].is_none()));
+    }
+
+    /// A column over the middle shield (left edge 72), away from its arch.
+    const SHIELD_MIDDLE_X: i32 = 72 + 2;
 
     #[test]
     fn it_dodges_a_bomb_and_fires_when_a_shot_would_hit() {
@@ -299,8 +333,8 @@ mod tests {
         if std::env::var("QE_SLOW_TESTS").as_deref() != Ok("1") {
             return;
         }
-        let (expert, expert_len) = mean_score(true, 30, il_envs::invaders::MAX_STEPS);
-        let (random, random_len) = mean_score(false, 30, il_envs::invaders::MAX_STEPS);
+        let (expert, expert_len) = mean_score(true, 30, MAX_STEPS);
+        let (random, random_len) = mean_score(false, 30, MAX_STEPS);
         println!(
             "30 full episodes: expert {expert:.1} ({expert_len:.1} steps), random {random:.1} ({random_len:.1} steps)"
         );

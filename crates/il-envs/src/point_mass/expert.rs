@@ -1,7 +1,7 @@
 //! The exact expert of the PointMass task: head straight for the goal.
 
+use super::STEP_SIZE;
 use il_core::{Action, Expert, ExpertError, Query};
-use il_envs::point_mass::STEP_SIZE;
 
 /// PointMass's expert, for the discrete or the continuous variant.
 ///
@@ -38,8 +38,8 @@ impl Expert for PointMassExpert {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::PointMass;
     use il_core::{EpisodeLimits, Observation, run_episode};
-    use il_envs::PointMass;
 
     #[test]
     fn the_expert_always_reaches_the_goal() {

@@ -1,0 +1,115 @@
+//! Golden hashes of every built-in expert playing its environment: the bits of every action,
+//! reward, observation and end flag of a few seeded episodes.
+
+use il_core::{Action, Observation, Query};
+
+use crate::{BoxedEnv, BoxedExpert};
+
+/// Seeds played per environment.
+const SEEDS: [u64; 3] = [0, 1, 2];
+/// Steps per episode at most (Invaders' episodes run for thousands of steps).
+const STEP_CAP: usize = 2000;
+
+/// The environment and the built-in expert registered as `name`.
+fn make(name: &str) -> (BoxedEnv, BoxedExpert) {
+    let task = crate::task(name).unwrap();
+    (task.env(), task.expert())
+}
+
+/// FNV-1a over 64-bit words.
+struct Fnv(u64);
+
+impl Fnv {
+    fn word(&mut self, w: u64) {
+        for b in w.to_le_bytes() {
+            self.0 ^= u64::from(b);
+            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+
+    fn obs(&mut self, obs: &Observation) {
+        if let Some(values) = obs.as_slice() {
+            self.word(values.len() as u64);
+            values.iter().for_each(|v| self.word(u64::from(v.to_bits())));
+        } else {
+            // Stacked frames: the newest one is the step's new information.
+            let frame = obs.frames().and_then(|f| f.last()).expect("vector or stacked frames");
+            self.word(frame.len() as u64);
+            frame.iter().for_each(|&b| self.word(u64::from(b)));
+        }
+    }
+
+    fn action(&mut self, a: &Action) {
+        match a {
+            Action::Discrete(i) => self.word(*i as u64),
+            Action::Continuous(v) => v.iter().for_each(|x| self.word(u64::from(x.to_bits()))),
+        }
+    }
+}
+
+/// The hash of `name`'s expert playing `SEEDS`, and the steps played.
+fn play(name: &str) -> (u64, usize) {
+    let (mut env, mut expert) = make(name);
+    let mut h = Fnv(0xcbf2_9ce4_8422_2325);
+    let mut steps = 0;
+    for seed in SEEDS {
+        let reset = env.reset(seed).unwrap();
+        h.obs(&reset.obs);
+        h.obs(&reset.expert_obs);
+        let (mut obs, mut expert_obs) = (reset.obs, reset.expert_obs);
+        for _ in 0..STEP_CAP {
+            let a = expert
+                .label(Query {
+                    obs: &obs,
+                    expert_obs: &expert_obs,
+                })
+                .unwrap();
+            h.action(&a);
+            let step = env.step(&a).unwrap();
+            steps += 1;
+            h.word(step.reward.to_bits());
+            h.word(u64::from(step.terminated) | u64::from(step.truncated) << 1);
+            h.word(step.success.map_or(2, u64::from));
+            h.obs(&step.obs);
+            h.obs(&step.expert_obs);
+            if step.done() {
+                break;
+            }
+            (obs, expert_obs) = (step.obs, step.expert_obs);
+        }
+    }
+    (h.0, steps)
+}
+
+#[test]
+fn golden_expert_hashes() {
+    let golden: [(&str, u64); 9] = [
+        ("point-mass", 0xd21f_045c_24f8_43d9u64),
+        ("point-mass-continuous", 0x531f_7caa_2076_8cee),
+        ("lunar-lander", 0x213d_04a4_e76f_34c3),
+        ("lunar-lander-continuous", 0x0131_2228_a274_d7ba),
+        ("fetch-reach", 0xa3f8_b52b_edb6_c147),
+        ("fetch-push", 0x8816_304d_e775_786a),
+        ("fetch-pick-and-place", 0x26d4_d518_35ed_3704),
+        ("invaders", 0x6d1c_c966_8036_e0b7),
+        ("invaders-state", 0x5136_6bf7_5fd0_e43e),
+    ];
+    // Only the compiled-in tasks (all of them with the default features).
+    let golden: Vec<(&str, u64)> = golden
+        .into_iter()
+        .filter(|(name, _)| crate::task(name).is_ok())
+        .collect();
+    let got: Vec<(&str, u64, usize)> = golden
+        .iter()
+        .map(|&(name, _)| {
+            let (hash, steps) = play(name);
+            (name, hash, steps)
+        })
+        .collect();
+    assert!(
+        golden.iter().zip(&got).all(|(want, got)| want.1 == got.1),
+        "the built-in experts' episodes (seeds {SEEDS:?}, at most {STEP_CAP} steps) hash to {got:#018x?}, expected \
+         {golden:#018x?}. Nothing in the envs or experts may change these bits: the reproduction's records \
+         depend on them"
+    );
+}

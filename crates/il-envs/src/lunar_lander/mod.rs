@@ -1,0 +1,397 @@
+//! LunarLander: Gymnasium's LunarLander-v3 ported onto rapier2d, discrete and continuous.
+//!
+//! The facts of the port (constants, terrain, bodies, engines, observation, reward, termination)
+//! follow `docs/specs/lunar_lander.md`; the solver settings chosen toward Box2D's behaviour are
+//! in [`SolverSettings`] and the crate README. The rapier world is built and stepped in
+//! `physics`; the built-in expert is in `heuristic`.
+
+mod heuristic;
+mod physics;
+#[cfg(test)]
+mod tests;
+
+pub use heuristic::LunarLanderHeuristic;
+
+use il_core::rand::{RngExt, SeedableRng};
+use il_core::{Action, Env, EnvError, Observation, Reset, SeededRng, Space, Step};
+use rapier2d::prelude::*;
+
+use physics::TIME_TO_SLEEP;
+
+/// Physics steps per second (one physics step per env step).
+pub(crate) const FPS: f64 = 50.0;
+/// Pixels per metre of the original's viewport.
+pub(crate) const SCALE: f64 = 30.0;
+/// Main engine impulse scale.
+pub(crate) const MAIN_ENGINE_POWER: f64 = 13.0;
+/// Side engine impulse scale.
+pub(crate) const SIDE_ENGINE_POWER: f64 = 0.6;
+/// Bound of each component of the initial random force, in newtons.
+pub(crate) const INITIAL_RANDOM: f64 = 1000.0;
+/// Horizontal offset of the legs, in pixels.
+pub(crate) const LEG_AWAY: f64 = 20.0;
+/// Vertical offset of the legs' joints, in pixels.
+pub(crate) const LEG_DOWN: f64 = 18.0;
+/// Half-width of a leg, in pixels.
+pub(crate) const LEG_W: f64 = 2.0;
+/// Half-height of a leg, in pixels.
+pub(crate) const LEG_H: f64 = 8.0;
+/// Maximum torque of the leg motors.
+pub(crate) const LEG_SPRING_TORQUE: f64 = 40.0;
+/// Height of the side engines above the body origin, in pixels.
+pub(crate) const SIDE_ENGINE_HEIGHT: f64 = 14.0;
+/// Lateral offset of the side engines, in pixels.
+pub(crate) const SIDE_ENGINE_AWAY: f64 = 12.0;
+/// Depth of the main engine below the body origin, in pixels.
+pub(crate) const MAIN_ENGINE_Y_LOCATION: f64 = 4.0;
+/// Viewport width in pixels.
+pub(crate) const VIEWPORT_W: f64 = 600.0;
+/// Viewport height in pixels.
+pub(crate) const VIEWPORT_H: f64 = 400.0;
+/// World width in metres.
+pub(crate) const W: f64 = VIEWPORT_W / SCALE;
+/// World height in metres.
+pub(crate) const H: f64 = VIEWPORT_H / SCALE;
+/// Number of terrain chunks.
+pub(crate) const CHUNKS: usize = 11;
+/// Height of the helipad (before smoothing).
+pub(crate) const HELIPAD_Y: f64 = H / 4.0;
+/// Left end of the helipad.
+#[cfg(test)]
+pub(crate) const HELIPAD_X1: f64 = 8.0;
+/// Right end of the helipad.
+#[cfg(test)]
+pub(crate) const HELIPAD_X2: f64 = 12.0;
+/// Time limit in agent steps (the reset's internal step is not counted).
+pub(crate) const MAX_STEPS: usize = 1000;
+
+/// Rapier solver settings, chosen to bring rapier's behaviour close to Box2D 2.3's as the
+/// original uses it (see the crate README for why each value).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SolverSettings {
+    /// Solver substeps per physics step (rapier's `num_solver_iterations`).
+    pub substeps: usize,
+    /// Projected Gauss-Seidel iterations inside each substep.
+    pub pgs_iterations: usize,
+    /// Natural frequency (Hz) of contacts against the static ground.
+    pub contact_frequency: f32,
+    /// Damping ratio of contacts against the static ground.
+    pub contact_damping_ratio: f32,
+    /// A leg or the hull counts as touching the ground when a contact point is closer than this
+    /// (metres). Box2D counts a contact once the rounded skins overlap and rests
+    /// `b2_linearSlop` = 0.005 deep; rapier rests at about zero depth, so the same margin is
+    /// 0.005 above it.
+    pub touch_margin: f32,
+    /// Continuous collision against the ground (Box2D's `continuousPhysics`, on by default).
+    pub ccd: bool,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        SolverSettings {
+            substeps: 4,
+            pgs_iterations: 1,
+            contact_frequency: 60.0,
+            contact_damping_ratio: 1.0,
+            touch_margin: 0.005,
+            ccd: true,
+        }
+    }
+}
+
+impl SolverSettings {
+    /// Checks every value, naming the first bad field.
+    pub fn check(&self) -> Result<(), EnvError> {
+        let bad = |field: &str, value: String| {
+            Err(EnvError::Other(format!(
+                "invalid LunarLander solver setting `{field}` = {value}"
+            )))
+        };
+        if self.substeps == 0 {
+            return bad("substeps", self.substeps.to_string());
+        }
+        if self.pgs_iterations == 0 {
+            return bad("pgs_iterations", self.pgs_iterations.to_string());
+        }
+        if !(self.contact_frequency.is_finite() && self.contact_frequency > 0.0) {
+            return bad("contact_frequency", self.contact_frequency.to_string());
+        }
+        if !(self.contact_damping_ratio.is_finite() && self.contact_damping_ratio >= 0.0) {
+            return bad("contact_damping_ratio", self.contact_damping_ratio.to_string());
+        }
+        if !(self.touch_margin.is_finite() && self.touch_margin >= 0.0) {
+            return bad("touch_margin", self.touch_margin.to_string());
+        }
+        Ok(())
+    }
+}
+
+/// The terrain of one episode: the smoothed chunk heights the ground edges join.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Terrain {
+    /// x of each chunk boundary (`2 i`).
+    pub chunk_x: [f64; CHUNKS],
+    /// Smoothed height at each chunk boundary.
+    pub smooth_y: [f64; CHUNKS],
+}
+
+impl Terrain {
+    /// The terrain from the 12 raw heights drawn at reset (before the helipad is flattened).
+    pub fn from_heights(mut height: [f64; CHUNKS + 1]) -> Self {
+        for h in &mut height[CHUNKS / 2 - 2..=CHUNKS / 2 + 2] {
+            *h = HELIPAD_Y;
+        }
+        let mut chunk_x = [0.0; CHUNKS];
+        let mut smooth_y = [0.0; CHUNKS];
+        for i in 0..CHUNKS {
+            chunk_x[i] = W / (CHUNKS - 1) as f64 * i as f64;
+            // Index -1 wraps to the last height, as Python's negative indexing does.
+            let prev = if i == 0 { height[CHUNKS] } else { height[i - 1] };
+            smooth_y[i] = 0.33 * (prev + height[i] + height[i + 1]);
+        }
+        Terrain { chunk_x, smooth_y }
+    }
+}
+
+/// Physical state of the lander after the last step, for tests, rendering and debugging.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LanderState {
+    /// Body origin, metres.
+    pub position: [f32; 2],
+    /// Centre-of-mass velocity, metres per second.
+    pub velocity: [f32; 2],
+    /// Accumulated (unwrapped) body angle, radians.
+    pub angle: f32,
+    /// Angular velocity, radians per second.
+    pub angular_velocity: f32,
+    /// Body origins of the legs (`legs[0]` is on the +x side).
+    pub leg_positions: [[f32; 2]; 2],
+    /// Angles of the legs, radians (wrapped).
+    pub leg_angles: [f32; 2],
+    /// Each leg touches the ground.
+    pub leg_contact: [bool; 2],
+    /// The hull has touched the ground.
+    pub game_over: bool,
+    /// The lander's island has rested long enough to sleep by Box2D's rule.
+    pub asleep: bool,
+}
+
+/// What the last step computed on the way to its reward.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RewardParts {
+    /// The shaping potential of the state after the step.
+    pub shaping: f64,
+    /// The shaping potential before the step.
+    pub prev_shaping: f64,
+    /// Main engine power used (0, or 0.5..=1).
+    pub m_power: f64,
+    /// Side engine power used (0, or 0.5..=1).
+    pub s_power: f64,
+}
+
+/// The shaping potential of a state, from its 8 observation values (in f64).
+pub(crate) fn shaping(s: &[f64; 8]) -> f64 {
+    -100.0 * (s[0] * s[0] + s[1] * s[1]).sqrt() - 100.0 * (s[2] * s[2] + s[3] * s[3]).sqrt() - 100.0 * s[4].abs()
+        + 10.0 * s[6]
+        + 10.0 * s[7]
+}
+
+struct World {
+    physics: PhysicsWorld,
+    lander: RigidBodyHandle,
+    legs: [RigidBodyHandle; 2],
+    joints: [MultibodyJointHandle; 2],
+    lander_collider: ColliderHandle,
+    leg_colliders: [ColliderHandle; 2],
+    terrain: Terrain,
+    /// Box2D's per-body sleep timers: lander, leg 0, leg 1.
+    sleep_time: [f32; 3],
+    angle: f32,
+    prev_wrapped_angle: f32,
+    leg_contact: [bool; 2],
+    game_over: bool,
+}
+
+/// LunarLander-v3 on rapier2d. Observation: 8 values (see the crate README); actions: 4 discrete
+/// (nothing, left engine, main engine, right engine) or 2 continuous in `[-1, 1]`.
+///
+/// The episode terminates on a crash (`-100`), on leaving the screen sideways (`-100`) or when
+/// the lander comes to rest (`+100`, a success), and is truncated after 1000 steps.
+pub struct LunarLander {
+    continuous: bool,
+    settings: SolverSettings,
+    world: Option<World>,
+    rng: SeededRng,
+    prev_shaping: f64,
+    last_parts: Option<RewardParts>,
+    t: usize,
+    running: bool,
+    obs_space: Space,
+    action_space: Space,
+}
+
+impl std::fmt::Debug for LunarLander {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LunarLander")
+            .field("continuous", &self.continuous)
+            .field("settings", &self.settings)
+            .field("t", &self.t)
+            .field("running", &self.running)
+            .finish_non_exhaustive()
+    }
+}
+
+impl LunarLander {
+    /// The discrete variant (4 actions), as `gym.make("LunarLander-v3")`.
+    pub fn discrete() -> Self {
+        Self::with_settings(false, SolverSettings::default()).expect("default settings are valid")
+    }
+
+    /// The continuous variant (2 actions in `[-1, 1]`), as `gym.make("LunarLander-v3", continuous=True)`.
+    pub fn continuous() -> Self {
+        Self::with_settings(true, SolverSettings::default()).expect("default settings are valid")
+    }
+
+    /// Either variant with the given solver settings, which are checked.
+    pub fn with_settings(continuous: bool, settings: SolverSettings) -> Result<Self, EnvError> {
+        settings.check()?;
+        let action_space = if continuous {
+            Space::Box {
+                shape: vec![2],
+                low: vec![-1.0; 2],
+                high: vec![1.0; 2],
+            }
+        } else {
+            Space::Discrete { n: 4 }
+        };
+        let pi2 = 2.0 * std::f32::consts::PI;
+        Ok(LunarLander {
+            continuous,
+            settings,
+            world: None,
+            rng: SeededRng::seed_from_u64(0),
+            prev_shaping: 0.0,
+            last_parts: None,
+            t: 0,
+            running: false,
+            obs_space: Space::Box {
+                shape: vec![8],
+                low: vec![-2.5, -2.5, -10.0, -10.0, -pi2, -10.0, 0.0, 0.0],
+                high: vec![2.5, 2.5, 10.0, 10.0, pi2, 10.0, 1.0, 1.0],
+            },
+            action_space,
+        })
+    }
+
+    /// The solver settings in use.
+    pub fn settings(&self) -> &SolverSettings {
+        &self.settings
+    }
+
+    /// The terrain of the current episode (`None` before the first reset).
+    pub fn terrain(&self) -> Option<&Terrain> {
+        self.world.as_ref().map(|w| &w.terrain)
+    }
+
+    /// The lander's physical state (`None` before the first reset).
+    pub fn lander_state(&self) -> Option<LanderState> {
+        let w = self.world.as_ref()?;
+        let b = &w.physics.bodies;
+        let lander = &b[w.lander];
+        let v = lander.linvel();
+        let p = lander.translation();
+        let leg = |i: usize| {
+            let t = b[w.legs[i]].translation();
+            [t.x, t.y]
+        };
+        Some(LanderState {
+            position: [p.x, p.y],
+            velocity: [v.x, v.y],
+            angle: w.angle,
+            angular_velocity: lander.angvel(),
+            leg_positions: [leg(0), leg(1)],
+            leg_angles: [b[w.legs[0]].rotation().angle(), b[w.legs[1]].rotation().angle()],
+            leg_contact: w.leg_contact,
+            game_over: w.game_over,
+            asleep: w.sleep_time.iter().all(|&s| s >= TIME_TO_SLEEP),
+        })
+    }
+
+    /// The parts of the last step's reward (`None` before the first reset).
+    pub fn last_reward_parts(&self) -> Option<RewardParts> {
+        self.last_parts
+    }
+}
+
+fn to_obs(state: &[f64; 8]) -> Observation {
+    Observation::vector(state.iter().map(|&v| v as f32).collect())
+}
+
+impl Env for LunarLander {
+    fn observation_space(&self) -> &Space {
+        &self.obs_space
+    }
+
+    fn action_space(&self) -> &Space {
+        &self.action_space
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<Reset, EnvError> {
+        self.rng = SeededRng::seed_from_u64(seed);
+        let mut height = [0.0; CHUNKS + 1];
+        for h in &mut height {
+            *h = self.rng.random_range(0.0..H / 2.0);
+        }
+        let mut world = self.build_world(Terrain::from_heights(height));
+        let fx = self.rng.random_range(-INITIAL_RANDOM..INITIAL_RANDOM);
+        let fy = self.rng.random_range(-INITIAL_RANDOM..INITIAL_RANDOM);
+        world.physics.bodies[world.lander].add_force(Vector::new(fx as f32, fy as f32), true);
+        self.world = Some(world);
+        // The original returns the observation of an internal no-op step; its reward is dropped
+        // but it sets the shaping baseline.
+        let noop = if self.continuous {
+            Action::Continuous(vec![0.0, 0.0])
+        } else {
+            Action::Discrete(0)
+        };
+        let (state, _, _) = self.physics_step(&noop);
+        self.prev_shaping = shaping(&state);
+        self.last_parts = None;
+        self.t = 0;
+        self.running = true;
+        Ok(Reset::new(to_obs(&state)))
+    }
+
+    fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
+        if !self.running {
+            return Err(EnvError::NotRunning);
+        }
+        self.action_space.check_action(action)?;
+        let (state, m_power, s_power) = self.physics_step(action);
+        let shaping_now = shaping(&state);
+        let mut reward = shaping_now - self.prev_shaping - 0.30 * m_power - 0.03 * s_power;
+        self.last_parts = Some(RewardParts {
+            shaping: shaping_now,
+            prev_shaping: self.prev_shaping,
+            m_power,
+            s_power,
+        });
+        self.prev_shaping = shaping_now;
+        self.t += 1;
+        let w = self.world.as_ref().expect("running implies a world");
+        let mut terminated = false;
+        let mut success = false;
+        if w.game_over || state[0].abs() >= 1.0 {
+            terminated = true;
+            reward = -100.0;
+        }
+        if w.sleep_time.iter().all(|&s| s >= TIME_TO_SLEEP) {
+            terminated = true;
+            success = true;
+            reward = 100.0;
+        }
+        let truncated = !terminated && self.t >= MAX_STEPS;
+        self.running = !(terminated || truncated);
+        Ok(Step::new(to_obs(&state), reward, terminated, truncated).with_success(success))
+    }
+}

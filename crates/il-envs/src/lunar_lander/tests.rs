@@ -1,0 +1,233 @@
+//! Tests of the LunarLander port: terrain, bodies, engines, rewards, settings and determinism.
+
+use super::physics::engine_powers;
+use super::*;
+
+fn run(env: &mut LunarLander, seed: u64, actions: impl IntoIterator<Item = Action>) -> Vec<Step> {
+    env.reset(seed).unwrap();
+    let mut out = vec![];
+    for a in actions {
+        let step = env.step(&a).unwrap();
+        let done = step.done();
+        out.push(step);
+        if done {
+            break;
+        }
+    }
+    out
+}
+
+#[test]
+fn the_terrain_wraps_around_and_flattens_the_pad() {
+    let mut height = [0.0; CHUNKS + 1];
+    for (i, h) in height.iter_mut().enumerate() {
+        *h = 0.1 * i as f64;
+    }
+    let t = Terrain::from_heights(height);
+    // Index -1 is the last raw height, as in Python.
+    assert!((t.smooth_y[0] - 0.33 * (1.1 + 0.0 + 0.1)).abs() < 1e-12);
+    for i in 4..=6 {
+        assert!(
+            (t.smooth_y[i] - 0.99 * HELIPAD_Y).abs() < 1e-12,
+            "chunk {i}: {}",
+            t.smooth_y[i]
+        );
+    }
+    assert_eq!(t.chunk_x[4], HELIPAD_X1);
+    assert_eq!(t.chunk_x[6], HELIPAD_X2);
+    assert_eq!(t.chunk_x[CHUNKS - 1], W);
+}
+
+#[test]
+fn the_bodies_have_the_originals_mass() {
+    let mut env = LunarLander::discrete();
+    env.reset(0).unwrap();
+    let w = env.world.as_ref().unwrap();
+    let lander = &w.physics.bodies[w.lander];
+    assert!((lander.mass() - 4.8167).abs() < 1e-3, "lander mass {}", lander.mass());
+    assert!((lander.local_center_of_mass().y - 0.1013).abs() < 1e-3);
+    let leg = &w.physics.bodies[w.legs[0]];
+    assert!((leg.mass() - 0.0711).abs() < 1e-3, "leg mass {}", leg.mass());
+}
+
+#[test]
+fn a_lander_left_alone_falls_and_crashes() {
+    for seed in 0..5 {
+        let mut env = LunarLander::discrete();
+        let steps = run(&mut env, seed, std::iter::repeat_n(Action::Discrete(0), MAX_STEPS));
+        let last = steps.last().unwrap();
+        assert!(last.terminated && !last.truncated, "seed {seed}");
+        assert_eq!(last.reward, -100.0);
+        assert_eq!(last.success, Some(false));
+        assert!(steps.len() < 200, "seed {seed}: fell for {} steps", steps.len());
+        let state = env.lander_state().unwrap();
+        assert!(state.game_over || state.position[0] <= 0.0 || state.position[0] >= W as f32);
+        // It fell: far below its start, and faster and faster until the ground.
+        assert!(state.position[1] < 6.0, "seed {seed}: y {}", state.position[1]);
+        let vy: Vec<f32> = steps[..20].iter().map(|s| s.obs.to_vec()[3]).collect();
+        assert!(vy.windows(2).all(|w| w[1] < w[0]), "seed {seed}: {vy:?}");
+    }
+}
+
+#[test]
+fn the_main_engine_pushes_along_the_bodys_up_axis() {
+    let tilt = || std::iter::repeat_n(Action::Discrete(1), 25);
+    let mut checked = 0;
+    for seed in 0..10 {
+        let mut env = LunarLander::discrete();
+        let a = run(&mut env, seed, tilt().chain([Action::Discrete(2)]));
+        let va = env.lander_state().unwrap();
+        let b = run(&mut env, seed, tilt().chain([Action::Discrete(0)]));
+        let vb = env.lander_state().unwrap();
+        if a.len() < 26 || b.len() < 26 || a[24].obs.to_vec()[6] + a[24].obs.to_vec()[7] > 0.0 {
+            continue;
+        }
+        let angle = vb.angle;
+        assert!(
+            angle.abs() > 0.1,
+            "seed {seed}: the side engine did not tilt the lander ({angle})"
+        );
+        let dv = [va.velocity[0] - vb.velocity[0], va.velocity[1] - vb.velocity[1]];
+        let up = [-angle.sin(), angle.cos()];
+        let along = dv[0] * up[0] + dv[1] * up[1];
+        let across = dv[0] * up[1] - dv[1] * up[0];
+        // 13 * (4/30 + 2 d0) with |d0| <= 1/30, over the lander and its legs (4.96 kg).
+        assert!(along > 0.15 && along < 0.6, "seed {seed}: along {along}");
+        // The dispersion tilts the jet by at most atan((1/30) / (2/30)).
+        assert!(
+            across.abs() <= 0.5 * along + 1e-3,
+            "seed {seed}: across {across} along {along}"
+        );
+        checked += 1;
+    }
+    assert!(checked >= 5, "only {checked} seeds checked");
+}
+
+#[test]
+fn rewards_are_the_shaping_differences_minus_fuel() {
+    let obs_shaping = |o: &Observation| {
+        let v: Vec<f64> = o.to_vec().into_iter().map(f64::from).collect();
+        shaping(&v.try_into().unwrap())
+    };
+    let mut rng = SeededRng::seed_from_u64(9);
+    for (seed, continuous) in [(1, false), (2, false), (3, true)] {
+        let mut env = if continuous {
+            LunarLander::continuous()
+        } else {
+            LunarLander::discrete()
+        };
+        let mut prev = obs_shaping(&env.reset(seed).unwrap().obs);
+        for _ in 0..MAX_STEPS {
+            let a = if continuous {
+                Action::Continuous(vec![rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)])
+            } else {
+                Action::Discrete(rng.random_range(0..4))
+            };
+            let (m, s, _) = engine_powers(&a);
+            let step = env.step(&a).unwrap();
+            let parts = env.last_reward_parts().unwrap();
+            assert_eq!(parts.m_power, m);
+            assert_eq!(parts.s_power, s);
+            if step.terminated {
+                assert!(step.reward == -100.0 || step.reward == 100.0, "{}", step.reward);
+                break;
+            }
+            let now = obs_shaping(&step.obs);
+            let want = now - prev - 0.3 * m - 0.03 * s;
+            assert!((step.reward - want).abs() < 2e-3, "reward {} vs {want}", step.reward);
+            assert!((parts.shaping - now).abs() < 2e-3 && (parts.prev_shaping - prev).abs() < 2e-3);
+            prev = now;
+            if step.truncated {
+                break;
+            }
+        }
+    }
+}
+
+#[test]
+fn the_continuous_throttle_maps_like_the_original() {
+    assert_eq!(engine_powers(&Action::Continuous(vec![0.0, 0.0])), (0.0, 0.0, 0.0));
+    assert_eq!(engine_powers(&Action::Continuous(vec![0.5, 0.5])), (0.75, 0.0, 0.0));
+    assert_eq!(engine_powers(&Action::Continuous(vec![1.0, -0.75])), (1.0, 0.75, -1.0));
+    assert_eq!(engine_powers(&Action::Continuous(vec![-1.0, 1.0])), (0.0, 1.0, 1.0));
+    assert_eq!(engine_powers(&Action::Discrete(1)), (0.0, 1.0, -1.0));
+    assert_eq!(engine_powers(&Action::Discrete(3)), (0.0, 1.0, 1.0));
+}
+
+#[test]
+fn bad_settings_and_actions_are_errors() {
+    let err = LunarLander::with_settings(
+        false,
+        SolverSettings {
+            substeps: 0,
+            ..SolverSettings::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("`substeps` = 0"), "{err}");
+    let bad = SolverSettings {
+        contact_frequency: f32::NAN,
+        ..SolverSettings::default()
+    };
+    assert!(
+        LunarLander::with_settings(true, bad)
+            .unwrap_err()
+            .to_string()
+            .contains("contact_frequency")
+    );
+    let mut env = LunarLander::discrete();
+    assert!(matches!(env.step(&Action::Discrete(0)), Err(EnvError::NotRunning)));
+    env.reset(0).unwrap();
+    assert!(env.step(&Action::Discrete(4)).unwrap_err().to_string().contains("0..4"));
+    assert!(env.step(&Action::Continuous(vec![0.0, 0.0])).is_err());
+}
+
+/// FNV-1a over the bits of every observation and reward.
+fn trajectory_hash(continuous: bool) -> u64 {
+    let mut hash = 0xcbf2_9ce4_8422_2325u64;
+    let mut eat = |bits: u64| {
+        for b in bits.to_le_bytes() {
+            hash = (hash ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    };
+    let mut env = if continuous {
+        LunarLander::continuous()
+    } else {
+        LunarLander::discrete()
+    };
+    for seed in 0..3u64 {
+        for v in env.reset(seed).unwrap().obs.to_vec() {
+            eat(u64::from(v.to_bits()));
+        }
+        for t in 0..MAX_STEPS as u64 {
+            let k = (t * 7 + seed) % 4;
+            let a = if continuous {
+                Action::Continuous(vec![k as f32 / 3.0, 1.0 - 2.0 * ((t / 5) % 2) as f32])
+            } else {
+                Action::Discrete(k as usize)
+            };
+            let step = env.step(&a).unwrap();
+            for v in step.obs.to_vec() {
+                eat(u64::from(v.to_bits()));
+            }
+            eat(step.reward.to_bits());
+            if step.done() {
+                break;
+            }
+        }
+    }
+    hash
+}
+
+#[test]
+fn the_same_seed_gives_a_bit_identical_trajectory() {
+    const GOLDEN: [u64; 2] = [0xd65e_4a65_aed3_bda9, 0xfae4_0c11_6219_0f3d];
+    let got = [trajectory_hash(false), trajectory_hash(true)];
+    assert_eq!(got, [trajectory_hash(false), trajectory_hash(true)], "two runs differ");
+    assert_eq!(
+        got, GOLDEN,
+        "the LunarLander trajectories changed (new hashes {got:#x?}); if the change is intended, \
+         set GOLDEN in crates/il-envs/src/lunar_lander/tests.rs to the new hashes"
+    );
+}

@@ -1,0 +1,408 @@
+//! The comparison with the thesis, as data: where each method's curve crosses a level, the
+//! verdict against the thesis's number, QE-DAgger against the baseline method, the final
+//! ordering, and how the methods' configs differ. `report.rs` turns these into Markdown.
+
+use il_core::IterationRecord;
+
+use crate::curves::{band, first_reaching, mean_ci, series};
+use crate::experiment::{FinalOrder, Level, Metric, ThesisValue, XAxis};
+use crate::results::{ExpertBaseline, Summary};
+
+/// One method's results: its seeds' records and summaries.
+pub struct MethodRuns {
+    /// The method id.
+    pub method: String,
+    /// Its label.
+    pub label: String,
+    /// Each seed's records.
+    pub records: Vec<Vec<IterationRecord>>,
+    /// Each seed's summary.
+    pub summaries: Vec<Summary>,
+    /// Each run's start and end, seconds since the Unix epoch (end: `done.json`'s time).
+    pub spans: Vec<(f64, f64)>,
+}
+
+impl MethodRuns {
+    /// The queries every seed reached (the end of the common x range).
+    pub fn common_queries(&self) -> f64 {
+        self.records
+            .iter()
+            .map(|r| r.last().map_or(0.0, |r| r.total_queries as f64))
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
+/// The value of a reference level for `metric`, given the expert's baseline.
+pub fn level_value(level: &Level, metric: Metric, expert: &ExpertBaseline) -> Option<f64> {
+    match *level {
+        Level::Fixed { value } => Some(value),
+        Level::Expert { fraction } => match metric {
+            Metric::EvalReturn | Metric::TrainReturn => Some(fraction * expert.mean_return),
+            Metric::EvalSuccess => expert.success_rate.map(|s| fraction * s),
+            Metric::MeanUtility => None,
+        },
+    }
+}
+
+/// Queries to reach a level: on the seed-mean curve, and per seed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Reach {
+    /// The first crossing of the seed-mean curve.
+    pub mean_curve: Option<f64>,
+    /// Each seed's first crossing.
+    pub per_seed: Vec<Option<f64>>,
+}
+
+/// Where `runs` first reach `level` on `metric`.
+pub fn reach(runs: &MethodRuns, metric: Metric, level: f64) -> Reach {
+    let seeds: Vec<_> = runs
+        .records
+        .iter()
+        .map(|r| series(r, metric, XAxis::Queries, 1))
+        .collect();
+    let mean_curve = band(&seeds, 400, None).and_then(|b| {
+        let pts: Vec<(f64, f64)> = b.x.iter().copied().zip(b.mean.iter().copied()).collect();
+        first_reaching(&pts, level)
+    });
+    Reach {
+        mean_curve,
+        per_seed: seeds.iter().map(|s| first_reaching(s, level)).collect(),
+    }
+}
+
+/// Our result against the thesis's number for one method and level.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Verdict {
+    /// The thesis gives no number.
+    NotStated,
+    /// Reached within a factor of 2 of the thesis's queries.
+    Agrees {
+        /// Ours over the thesis's.
+        ratio: f64,
+    },
+    /// Reached with fewer than half the thesis's queries.
+    Fewer {
+        /// Ours over the thesis's.
+        ratio: f64,
+    },
+    /// Reached with more than twice the thesis's queries.
+    More {
+        /// Ours over the thesis's.
+        ratio: f64,
+    },
+    /// Not reached, but our runs stopped before the thesis's number.
+    TooShort {
+        /// Where our runs stop.
+        ran_to: f64,
+    },
+    /// Not reached although our runs went past the thesis's number.
+    NotReached {
+        /// Where our runs stop.
+        ran_to: f64,
+    },
+    /// Reached where the thesis says it was not.
+    ReachedAgainstThesis {
+        /// Where we reached it.
+        at: f64,
+    },
+    /// Neither reached it.
+    AgreesNotReached,
+}
+
+impl Verdict {
+    /// Whether it is a disagreement with the thesis.
+    pub fn disagrees(self) -> bool {
+        matches!(
+            self,
+            Verdict::Fewer { .. }
+                | Verdict::More { .. }
+                | Verdict::NotReached { .. }
+                | Verdict::ReachedAgainstThesis { .. }
+        )
+    }
+}
+
+/// Compares our mean-curve crossing `ours` (runs stopped at `ran_to` queries) with the thesis.
+pub fn verdict(ours: Option<f64>, ran_to: f64, thesis: Option<&ThesisValue>) -> Verdict {
+    match (thesis, ours) {
+        (None, _) => Verdict::NotStated,
+        (Some(ThesisValue::Reached { queries }), Some(o)) => {
+            let ratio = o / queries;
+            if (0.5..=2.0).contains(&ratio) {
+                Verdict::Agrees { ratio }
+            } else if ratio < 0.5 {
+                Verdict::Fewer { ratio }
+            } else {
+                Verdict::More { ratio }
+            }
+        }
+        (Some(ThesisValue::Reached { queries }), None) if ran_to < *queries => Verdict::TooShort { ran_to },
+        (Some(ThesisValue::Reached { .. }), None) => Verdict::NotReached { ran_to },
+        (Some(ThesisValue::NotReached { not_reached_by }), Some(o)) if o <= *not_reached_by => {
+            Verdict::ReachedAgainstThesis { at: o }
+        }
+        (Some(ThesisValue::NotReached { .. }), _) => Verdict::AgreesNotReached,
+    }
+}
+
+/// The thesis's central claim, counted: of the other methods, how many needed fewer queries
+/// than the baseline to reach a level.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct AgainstBaseline {
+    /// Reached it with fewer queries, or reached it where the baseline did not.
+    pub fewer: usize,
+    /// Needed more, or did not reach it where the baseline did.
+    pub more: usize,
+    /// Neither reached it.
+    pub open: usize,
+}
+
+/// Counts the methods (all but `baseline`, an index into `reaches`) against the baseline.
+pub fn against_baseline(reaches: &[Reach], baseline: usize) -> AgainstBaseline {
+    let d = reaches[baseline].mean_curve;
+    let mut count = AgainstBaseline {
+        fewer: 0,
+        more: 0,
+        open: 0,
+    };
+    for (i, r) in reaches.iter().enumerate() {
+        if i == baseline {
+            continue;
+        }
+        match (r.mean_curve, d) {
+            (Some(q), Some(d)) if q < d => count.fewer += 1,
+            (Some(_), None) => count.fewer += 1,
+            (None, None) => count.open += 1,
+            _ => count.more += 1,
+        }
+    }
+    count
+}
+
+/// The methods' ordering at the end of the runs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FinalRanking {
+    /// Every method with a value, best first: (id, label, mean over seeds of each seed's last points).
+    pub ours: Vec<(String, String, f64)>,
+    /// Our order of the methods the thesis ranks.
+    pub our_order: Vec<String>,
+    /// Whether it is the thesis's order.
+    pub agrees: bool,
+}
+
+/// Ranks the methods by the mean of each seed's last `order.last` points of `order.metric`.
+pub fn final_ranking(order: &FinalOrder, methods: &[MethodRuns]) -> FinalRanking {
+    let mut ours: Vec<(String, String, f64)> = methods
+        .iter()
+        .filter_map(|m| {
+            let ends: Vec<f64> = m
+                .records
+                .iter()
+                .filter_map(|r| {
+                    let s = series(r, order.metric, XAxis::Queries, 1);
+                    let tail = &s[s.len().saturating_sub(order.last)..];
+                    (!tail.is_empty()).then(|| tail.iter().map(|p| p.1).sum::<f64>() / tail.len() as f64)
+                })
+                .collect();
+            (!ends.is_empty()).then(|| (m.method.clone(), m.label.clone(), mean_ci(&ends).0))
+        })
+        .collect();
+    ours.sort_by(|a, b| b.2.total_cmp(&a.2));
+    let our_order: Vec<String> = ours
+        .iter()
+        .filter(|(id, _, _)| order.thesis.contains(id))
+        .map(|(id, _, _)| id.clone())
+        .collect();
+    let agrees = our_order == order.thesis;
+    FinalRanking {
+        ours,
+        our_order,
+        agrees,
+    }
+}
+
+/// The settings in which the methods' run configs differ: each differing setting's dotted path
+/// with every method's value (compact JSON; `—` where a method does not have it), in path order.
+/// `configs` holds each method's config as JSON; `label` is left out. Objects are compared field
+/// by field, but a tagged object (with `kind` or `name`) whose tag differs between the methods is
+/// one setting (`learner.dropout`: `{"kind":"mc",...}` against `{"kind":"concrete",...}`).
+pub fn differences(configs: &[serde_json::Value]) -> Vec<(String, Vec<String>)> {
+    let values: Vec<Option<&serde_json::Value>> = configs.iter().map(Some).collect();
+    let mut rows = Vec::new();
+    compare_at("", &values, &mut rows);
+    rows.retain(|(path, _)| path != "label");
+    rows
+}
+
+fn tag(v: &serde_json::Value) -> Option<&serde_json::Value> {
+    v.get("kind").or_else(|| v.get("name"))
+}
+
+fn compare_at(path: &str, values: &[Option<&serde_json::Value>], rows: &mut Vec<(String, Vec<String>)>) {
+    let objects: Vec<&serde_json::Map<String, serde_json::Value>> =
+        values.iter().filter_map(|v| v.and_then(|v| v.as_object())).collect();
+    let one_tag = values.iter().all(|v| v.map(tag) == values[0].map(tag));
+    if objects.len() == values.len() && one_tag {
+        let mut keys: Vec<&String> = objects.iter().flat_map(|o| o.keys()).collect();
+        keys.sort();
+        keys.dedup();
+        for key in keys {
+            let inner: Vec<Option<&serde_json::Value>> = objects.iter().map(|o| o.get(key)).collect();
+            let sub = if path.is_empty() {
+                key.clone()
+            } else {
+                format!("{path}.{key}")
+            };
+            compare_at(&sub, &inner, rows);
+        }
+        return;
+    }
+    let cells: Vec<String> = values
+        .iter()
+        .map(|v| v.map_or_else(|| "—".to_string(), |v| v.to_string()))
+        .collect();
+    if cells.iter().any(|c| c != &cells[0]) {
+        rows.push((path.to_string(), cells));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use serde_json::json;
+
+    use super::*;
+
+    #[test]
+    fn verdicts_compare_within_a_factor_of_two_and_say_when_runs_are_too_short() {
+        let reached = ThesisValue::Reached { queries: 200.0 };
+        assert_eq!(
+            verdict(Some(300.0), 1000.0, Some(&reached)),
+            Verdict::Agrees { ratio: 1.5 }
+        );
+        assert_eq!(
+            verdict(Some(900.0), 1000.0, Some(&reached)),
+            Verdict::More { ratio: 4.5 }
+        );
+        assert_eq!(
+            verdict(Some(50.0), 1000.0, Some(&reached)),
+            Verdict::Fewer { ratio: 0.25 }
+        );
+        assert_eq!(
+            verdict(None, 1000.0, Some(&reached)),
+            Verdict::NotReached { ran_to: 1000.0 }
+        );
+        assert_eq!(
+            verdict(None, 100.0, Some(&reached)),
+            Verdict::TooShort { ran_to: 100.0 }
+        );
+        let not = ThesisValue::NotReached {
+            not_reached_by: 15000.0,
+        };
+        assert_eq!(verdict(None, 5000.0, Some(&not)), Verdict::AgreesNotReached);
+        assert_eq!(
+            verdict(Some(4000.0), 5000.0, Some(&not)),
+            Verdict::ReachedAgainstThesis { at: 4000.0 }
+        );
+        assert_eq!(verdict(Some(1.0), 5.0, None), Verdict::NotStated);
+        assert!(!Verdict::TooShort { ran_to: 1.0 }.disagrees());
+        assert!(Verdict::More { ratio: 3.0 }.disagrees());
+    }
+
+    fn reach(q: Option<f64>) -> Reach {
+        Reach {
+            mean_curve: q,
+            per_seed: vec![q],
+        }
+    }
+
+    #[test]
+    fn methods_are_counted_against_the_baseline_whatever_its_position() {
+        // Baseline at index 1 reached at 500: one faster, one slower, one never, one where it never.
+        let reaches = [reach(Some(100.0)), reach(Some(500.0)), reach(Some(900.0)), reach(None)];
+        assert_eq!(
+            against_baseline(&reaches, 1),
+            AgainstBaseline {
+                fewer: 1,
+                more: 2,
+                open: 0
+            }
+        );
+        let reaches = [reach(None), reach(Some(10.0)), reach(None)];
+        assert_eq!(
+            against_baseline(&reaches, 0),
+            AgainstBaseline {
+                fewer: 1,
+                more: 0,
+                open: 1
+            }
+        );
+    }
+
+    fn runs(method: &str, ends: &[f64]) -> MethodRuns {
+        let records = ends
+            .iter()
+            .map(|&y| vec![crate::curves::record(1, 10, None, y)])
+            .collect();
+        MethodRuns {
+            method: method.into(),
+            label: method.to_uppercase(),
+            records,
+            summaries: vec![],
+            spans: vec![],
+        }
+    }
+
+    #[test]
+    fn the_final_ranking_orders_by_the_seed_mean_and_compares_only_ranked_methods() {
+        let order = FinalOrder {
+            metric: Metric::TrainReturn,
+            last: 1,
+            thesis: vec!["qbc".into(), "dagger".into()],
+        };
+        let methods = [
+            runs("dagger", &[5.0, 7.0]),
+            runs("uniform", &[9.0]),
+            runs("qbc", &[8.0]),
+        ];
+        let r = final_ranking(&order, &methods);
+        assert_eq!(
+            r.ours.iter().map(|(id, _, v)| (id.as_str(), *v)).collect::<Vec<_>>(),
+            vec![("uniform", 9.0), ("qbc", 8.0), ("dagger", 6.0)]
+        );
+        assert_eq!(r.our_order, vec!["qbc", "dagger"]);
+        assert!(r.agrees, "uniform is not ranked by the thesis");
+    }
+
+    fn row(path: &str, cells: &[&str]) -> (String, Vec<String>) {
+        (path.to_string(), cells.iter().map(|c| c.to_string()).collect())
+    }
+
+    #[test]
+    fn differences_list_only_the_settings_that_differ() {
+        let a = json!({"label": "A", "env": "e", "selector": {"name": "all"}, "loop": {"iterations": 5, "eval_every": 1},
+                       "learner": {"dropout": {"kind": "mc", "rate": 0.05}, "training": {"max_steps": null}}});
+        let b = json!({"label": "B", "env": "e", "selector": {"name": "qbc", "measure": "entropy"}, "loop": {"iterations": 5, "eval_every": 10},
+                       "learner": {"dropout": {"kind": "mc", "rate": 0.1}, "training": {"max_steps": 50}}});
+        let c = json!({"label": "C", "env": "e", "selector": {"name": "all"}, "loop": {"iterations": 5, "eval_every": 1},
+                       "learner": {"dropout": {"kind": "concrete", "init_rate": 0.1}, "training": {"max_steps": null}}});
+        assert_eq!(
+            differences(&[a.clone(), b]),
+            vec![
+                row("learner.dropout.rate", &["0.05", "0.1"]),
+                row("learner.training.max_steps", &["null", "50"]),
+                row("loop.eval_every", &["1", "10"]),
+                row(
+                    "selector",
+                    &[r#"{"name":"all"}"#, r#"{"measure":"entropy","name":"qbc"}"#]
+                ),
+            ]
+        );
+        assert_eq!(
+            differences(&[a, c]),
+            vec![row(
+                "learner.dropout",
+                &[r#"{"kind":"mc","rate":0.05}"#, r#"{"init_rate":0.1,"kind":"concrete"}"#]
+            )]
+        );
+    }
+}

@@ -1,0 +1,464 @@
+//! A figure file (`figure.json`): one thesis figure's methods, shared defaults, seeds, panels,
+//! thresholds and the thesis's numbers to compare with; read with its method files and checked
+//! in full before anything runs. Every error names the file, field and value.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use il_core::{Check, ConfigError, FieldPath};
+use serde::{Deserialize, Serialize};
+
+use super::{CheckedRun, RunConfig, experiments_dir};
+
+/// What a panel plots on its y axis.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Metric {
+    /// Mean return of the held-out evaluation of the greedy learner.
+    EvalReturn,
+    /// Success rate of that evaluation (Fetch).
+    EvalSuccess,
+    /// Mean utility of the states selected in an iteration.
+    MeanUtility,
+    /// Return of the iteration's training rollout (the thesis's Invaders "reward per episode").
+    TrainReturn,
+}
+
+impl Metric {
+    /// The value of this metric in a record, if the record has one.
+    pub fn of(self, r: &il_core::IterationRecord) -> Option<f64> {
+        match self {
+            Metric::EvalReturn => r.eval_mean_return,
+            Metric::EvalSuccess => r.eval_success_rate,
+            Metric::MeanUtility => r.mean_utility,
+            Metric::TrainReturn => Some(r.train_return),
+        }
+    }
+
+    /// How the metric reads in tables.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Metric::EvalReturn => "evaluation reward",
+            Metric::EvalSuccess => "evaluation success rate",
+            Metric::MeanUtility => "mean selected utility",
+            Metric::TrainReturn => "training episode reward",
+        }
+    }
+}
+
+/// The x axis of a panel.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum XAxis {
+    /// Expert queries so far (the thesis's x axis).
+    #[default]
+    Queries,
+    /// Iterations (episodes).
+    Iteration,
+}
+
+/// A horizontal reference line.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Level {
+    /// A fixed value, e.g. LunarLander's 200 "solved" line.
+    Fixed {
+        /// The value.
+        value: f64,
+    },
+    /// A fraction of the expert's measured mean of the panel's metric (1.0: expert level).
+    Expert {
+        /// The fraction.
+        #[serde(default = "one")]
+        fraction: f64,
+    },
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// A reference line of a panel.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RefLine {
+    /// Legend text.
+    pub label: String,
+    /// Where it lies.
+    pub level: Level,
+}
+
+/// One plot (one SVG).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Panel {
+    /// File name part: `docs/figures/<figure>-<id>.svg`.
+    pub id: String,
+    /// Caption, e.g. `(a) Episode reward`.
+    pub title: String,
+    /// The y metric.
+    pub metric: Metric,
+    /// The x axis.
+    #[serde(default)]
+    pub x: XAxis,
+    /// Moving-average window over each seed's points before averaging (1: none).
+    #[serde(default = "one_usize")]
+    pub smooth: usize,
+    /// Only plot x up to this value (a zoomed panel).
+    #[serde(default)]
+    pub x_max: Option<f64>,
+    /// Reference lines.
+    #[serde(default)]
+    pub lines: Vec<RefLine>,
+}
+
+fn one_usize() -> usize {
+    1
+}
+
+/// What the thesis reports for one method at one threshold.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum ThesisValue {
+    /// Reached after about this many queries.
+    Reached {
+        /// Queries.
+        queries: f64,
+    },
+    /// Not reached within this many queries.
+    NotReached {
+        /// The queries the thesis ran to.
+        not_reached_by: f64,
+    },
+}
+
+/// "Queries needed to reach <level> on <metric>", the report's table rows.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Threshold {
+    /// Column text, e.g. `90% success`.
+    pub label: String,
+    /// The metric.
+    pub metric: Metric,
+    /// The level to reach.
+    pub level: Level,
+    /// The thesis's numbers by method id; methods the thesis does not state are left out.
+    #[serde(default)]
+    pub thesis: BTreeMap<String, ThesisValue>,
+}
+
+/// "Which method ends best": the thesis's ordering at the end of its runs, compared with ours.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FinalOrder {
+    /// The metric.
+    pub metric: Metric,
+    /// Each seed's value is the mean of its last this many points.
+    #[serde(default = "one_usize")]
+    pub last: usize,
+    /// Method ids, best first, as the thesis reports them.
+    pub thesis: Vec<String>,
+}
+
+/// How `--quick` shrinks a figure.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QuickConfig {
+    /// Seeds per method.
+    pub seeds: usize,
+    /// Query limit of every run.
+    pub max_queries: u64,
+    /// Evaluation episodes (at most).
+    pub eval_episodes: usize,
+    /// Episodes of the expert baseline.
+    pub expert_episodes: usize,
+    /// A cap on episode length (for long-episode games).
+    #[serde(default)]
+    pub max_episode_steps: Option<usize>,
+}
+
+/// One thesis figure.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FigureConfig {
+    /// The id on the command line (`--figure lunar-lander`); must match the folder name.
+    pub id: String,
+    /// The thesis's figure number, e.g. `3.8`.
+    pub thesis_figure: String,
+    /// Title of the report section.
+    pub title: String,
+    /// The env of every method and of the expert baseline.
+    pub env: String,
+    /// Method files in this folder, in legend order.
+    pub methods: Vec<String>,
+    /// The method the others are compared with (the thesis: DAgger).
+    pub baseline: String,
+    /// What every method's run config starts from: `loop` and `learner`, which each method file
+    /// patches with its `overrides` (see il-experiments).
+    pub defaults: serde_json::Value,
+    /// Seeds per method (seeds 0..n).
+    pub seeds: usize,
+    /// Episodes of the expert baseline.
+    pub expert_episodes: usize,
+    /// The plots.
+    pub panels: Vec<Panel>,
+    /// The report's "queries to reach" columns.
+    #[serde(default)]
+    pub thresholds: Vec<Threshold>,
+    /// The thesis's ordering of the methods at the end, where it gives one.
+    #[serde(default)]
+    pub final_order: Option<FinalOrder>,
+    /// How the default settings differ from the thesis's protocol, said in the report.
+    #[serde(default)]
+    pub notes: Vec<String>,
+    /// The `--quick` settings.
+    pub quick: QuickConfig,
+    /// Whether a run without `--figure` includes this figure (default: yes).
+    #[serde(default = "yes")]
+    pub in_default_run: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+impl FigureConfig {
+    /// The method ids: the stems of the method files.
+    pub fn method_ids(&self) -> Vec<String> {
+        self.methods
+            .iter()
+            .map(|f| f.strip_suffix(".json").unwrap_or(f).to_string())
+            .collect()
+    }
+}
+
+impl Check for FigureConfig {
+    type Checked = ();
+
+    fn check_at(&self, at: &FieldPath) -> Result<(), ConfigError> {
+        let at_least_one = |field: &str, value: usize| {
+            if value == 0 {
+                Err(at.field(field).error(0, "must be at least 1"))
+            } else {
+                Ok(())
+            }
+        };
+        at_least_one("seeds", self.seeds)?;
+        at_least_one("expert_episodes", self.expert_episodes)?;
+        let quick = at.field("quick");
+        for (field, value) in [
+            ("seeds", self.quick.seeds),
+            ("eval_episodes", self.quick.eval_episodes),
+            ("expert_episodes", self.quick.expert_episodes),
+            ("max_queries", self.quick.max_queries as usize),
+        ] {
+            if value == 0 {
+                return Err(quick.field(field).error(0, "must be at least 1"));
+            }
+        }
+        if self.methods.is_empty() {
+            return Err(at
+                .field("methods")
+                .error("[]", "a figure needs at least one method file"));
+        }
+        let ids = self.method_ids();
+        for (i, file) in self.methods.iter().enumerate() {
+            if !file.ends_with(".json") {
+                return Err(at
+                    .field("methods")
+                    .index(i)
+                    .error(format!("{file:?}"), "must name a .json file"));
+            }
+            if ids[..i].contains(&ids[i]) {
+                return Err(at
+                    .field("methods")
+                    .index(i)
+                    .error(format!("{file:?}"), "is listed twice"));
+            }
+        }
+        let known = |field: FieldPath, id: &str| {
+            if ids.iter().any(|m| m == id) {
+                Ok(())
+            } else {
+                Err(field.error(format!("{id:?}"), format!("no method file `{id}.json` in `methods`")))
+            }
+        };
+        known(at.field("baseline"), &self.baseline)?;
+        if let Some(order) = &self.final_order {
+            for (i, method) in order.thesis.iter().enumerate() {
+                known(at.field("final_order").field("thesis").index(i), method)?;
+            }
+            if order.last == 0 {
+                return Err(at.field("final_order").field("last").error(0, "must be at least 1"));
+            }
+        }
+        for (i, panel) in self.panels.iter().enumerate() {
+            if panel.smooth == 0 {
+                return Err(at
+                    .field("panels")
+                    .index(i)
+                    .field("smooth")
+                    .error(0, "must be at least 1"));
+            }
+        }
+        for (i, t) in self.thresholds.iter().enumerate() {
+            for method in t.thesis.keys() {
+                known(at.field("thresholds").index(i).field("thesis").field(method), method)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A figure file with its methods' run configs, read but not yet checked: settings such as
+/// `--quick` change [`Figure::runs`] before [`Figure::check`].
+#[derive(Clone, Debug)]
+pub struct Figure {
+    /// The figure file.
+    pub config: FigureConfig,
+    /// Each method's id, file and merged run config, in legend order.
+    pub runs: Vec<(String, PathBuf, RunConfig)>,
+}
+
+/// A figure whose file and runs passed every check.
+#[derive(Clone, Debug)]
+pub struct CheckedFigure {
+    /// The figure file.
+    pub config: FigureConfig,
+    /// Its runs, in legend order.
+    pub runs: Vec<CheckedRun>,
+}
+
+impl Figure {
+    /// Reads `<dir>/figure.json` and every method file it lists (checking the figure file).
+    pub fn read(dir: &Path) -> anyhow::Result<Figure> {
+        let path = dir.join("figure.json");
+        let config: FigureConfig = crate::files::read_json(&path)?;
+        let at = || path.display().to_string();
+        let folder = dir.file_name().and_then(|s| s.to_str()).unwrap_or_default();
+        if config.id != folder {
+            return Err(FieldPath::root().field("id").error(
+                format!("{:?}", config.id),
+                format!("must match its folder name `{folder}`"),
+            ))
+            .with_context(at);
+        }
+        config.check().with_context(at)?;
+        let mut runs = Vec::new();
+        for (id, file) in config.method_ids().into_iter().zip(&config.methods) {
+            let source = dir.join(file);
+            let run = RunConfig::read(&source).with_context(|| format!("{}: method `{id}`", at()))?;
+            runs.push((id, source, run));
+        }
+        Ok(Figure { config, runs })
+    }
+
+    /// Applies `change` to every run config.
+    pub fn map_runs(&mut self, change: impl Fn(RunConfig) -> RunConfig) {
+        for (_, _, run) in &mut self.runs {
+            *run = change(run.clone());
+        }
+    }
+
+    /// Checks every run config.
+    pub fn check(self) -> anyhow::Result<CheckedFigure> {
+        let runs = self
+            .runs
+            .into_iter()
+            .map(|(id, source, run)| run.check_as(&id, &source))
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        Ok(CheckedFigure {
+            config: self.config,
+            runs,
+        })
+    }
+}
+
+/// The ids of every figure in `data/experiments/`, in the thesis's order, with whether a run
+/// without `--figure` includes it.
+pub fn figure_ids() -> anyhow::Result<Vec<(String, bool)>> {
+    let dir = experiments_dir();
+    let mut figures = Vec::new();
+    for entry in std::fs::read_dir(&dir).with_context(|| format!("cannot read {}", dir.display()))? {
+        let path = entry?.path().join("figure.json");
+        if path.is_file() {
+            let config: FigureConfig = crate::files::read_json(&path)?;
+            figures.push((config.thesis_figure.clone(), config.id, config.in_default_run));
+        }
+    }
+    figures.sort();
+    Ok(figures.into_iter().map(|(_, id, default)| (id, default)).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_shipped_figure_and_method_checks() {
+        let ids: Vec<String> = figure_ids().unwrap().into_iter().map(|(id, _)| id).collect();
+        assert!(ids.contains(&"lunar-lander".to_string()), "{ids:?}");
+        for id in ids {
+            let figure = Figure::read(&experiments_dir().join(&id)).unwrap().check().unwrap();
+            assert_eq!(figure.runs.len(), figure.config.methods.len());
+            assert!(figure.runs.iter().any(|r| r.method() == figure.config.baseline));
+        }
+    }
+
+    fn lunar() -> FigureConfig {
+        crate::files::read_json(&experiments_dir().join("lunar-lander/figure.json")).unwrap()
+    }
+
+    fn error(c: &FigureConfig) -> String {
+        c.check().unwrap_err().to_string()
+    }
+
+    #[test]
+    fn figure_files_name_the_bad_field() {
+        let mut c = lunar();
+        c.baseline = "dager".into();
+        assert!(error(&c).contains("`baseline` = \"dager\""), "{}", error(&c));
+        let mut c = lunar();
+        c.methods.push("dagger.json".into());
+        assert!(
+            error(&c).contains("`methods[5]`") && error(&c).contains("twice"),
+            "{}",
+            error(&c)
+        );
+        let mut c = lunar();
+        c.panels[1].smooth = 0;
+        assert!(error(&c).contains("`panels[1].smooth` = 0"), "{}", error(&c));
+        let mut c = lunar();
+        c.quick.seeds = 0;
+        assert!(error(&c).contains("`quick.seeds` = 0"), "{}", error(&c));
+        let mut c = lunar();
+        c.thresholds[0]
+            .thesis
+            .insert("nope".into(), ThesisValue::Reached { queries: 1.0 });
+        assert!(error(&c).contains("`thresholds[0].thesis.nope`"), "{}", error(&c));
+    }
+
+    #[test]
+    fn misspelt_fields_of_method_files_are_rejected_with_the_file_and_field() {
+        let dir = std::env::temp_dir().join(format!("qe-xtask-cfg-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::copy(
+            experiments_dir().join("lunar-lander/figure.json"),
+            dir.join("figure.json"),
+        )
+        .unwrap();
+        let path = dir.join("bad.json");
+        std::fs::write(&path, r#"{"lable": "x", "selector": {"name": "all"}}"#).unwrap();
+        let e = format!("{:#}", RunConfig::read(&path).unwrap_err());
+        assert!(e.contains("bad.json") && e.contains("unknown field `lable`"), "{e}");
+        std::fs::write(
+            &path,
+            r#"{"label": "x", "selector": {"name": "all"}, "overrides": {"loop": {"iteratons": 3}}}"#,
+        )
+        .unwrap();
+        let e = format!("{:#}", RunConfig::read(&path).unwrap_err());
+        assert!(e.contains("bad.json") && e.contains("unknown field `iteratons`"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

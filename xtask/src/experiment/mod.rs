@@ -1,0 +1,19 @@
+//! The experiment files of `data/experiments/`, typed and checked: run configs (a method file
+//! merged with its figure's defaults, or a whole run config) and figure files.
+//!
+//! Settings such as `--quick` change the unchecked configs; one [`Check`](il_core::Check) then
+//! turns each run config into a [`CheckedRun`], which owns everything checked and is the only
+//! thing the runner accepts.
+
+mod figure;
+mod run;
+
+pub use figure::{
+    CheckedFigure, Figure, FinalOrder, Level, Metric, Panel, QuickConfig, ThesisValue, Threshold, XAxis, figure_ids,
+};
+pub use run::{CheckedRun, RunConfig};
+
+/// The folder of the experiment files.
+pub fn experiments_dir() -> std::path::PathBuf {
+    il_experiments::experiments_dir()
+}

@@ -1,0 +1,327 @@
+//! One run's config: env, selector, loop and learner, read from a method file (merged with its
+//! figure's defaults) or a whole run config, and checked once into a [`CheckedRun`].
+
+use std::path::Path;
+
+use anyhow::Context;
+use il_core::{Check, ConfigError, Env, FieldPath, LoopConfig, LoopParams};
+use il_envs::{BoxedEnv, BoxedExpert, Task};
+use il_nets::{DropoutConfig, HeadConfig, NetConfig, NetLearner, NetParams};
+use il_select::{BoxedSelector, SelectorConfig};
+use serde::{Deserialize, Serialize};
+
+use super::QuickConfig;
+
+/// One run: an env, its built-in expert, a selector, the loop and the learner. This is what each
+/// run folder's `config.json` holds, fully merged.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    /// The name in legends and tables, e.g. `QE-DAgger, uniform`.
+    pub label: String,
+    /// Registered environment name (see `cargo xtask expert-eval --help`); its built-in expert labels.
+    pub env: String,
+    /// The query selector (`{"name": "all"}` is classic DAgger).
+    pub selector: SelectorConfig,
+    /// Measure the selected states' utility with this utility selector even when `selector` has
+    /// none (the thesis's Fig. 3.9b logs the QBC utility of uniformly picked states too).
+    #[serde(default)]
+    pub score_with: Option<SelectorConfig>,
+    /// The loop: iterations, query limit, beta and budget schedules, evaluation.
+    #[serde(rename = "loop")]
+    pub loop_config: LoopConfig,
+    /// The learner.
+    pub learner: NetConfig,
+}
+
+impl RunConfig {
+    /// Reads a run config: a method file (no `env`; merged with the `figure.json` beside it) or
+    /// a whole run config (with `env`, `loop` and `learner`).
+    pub fn read(path: &Path) -> anyhow::Result<RunConfig> {
+        let value = il_experiments::read(path)?;
+        let value = if value.get("env").is_some() {
+            value
+        } else {
+            let figure_path = path.with_file_name("figure.json");
+            let figure = il_experiments::read(&figure_path).with_context(|| {
+                format!(
+                    "{}: a method file (without `env`) is merged with the figure.json beside it",
+                    path.display()
+                )
+            })?;
+            il_experiments::merge_method(&figure_path, &figure, path, value)?
+        };
+        serde_json::from_value(value).with_context(|| format!("{}: invalid config", path.display()))
+    }
+
+    /// The same run, shrunk by a figure's quick settings.
+    pub fn quick(mut self, quick: &QuickConfig) -> RunConfig {
+        let l = &mut self.loop_config;
+        l.max_queries = Some(l.max_queries.map_or(quick.max_queries, |m| m.min(quick.max_queries)));
+        l.eval_episodes = l.eval_episodes.min(quick.eval_episodes);
+        if let Some(cap) = quick.max_episode_steps {
+            l.max_episode_steps = Some(l.max_episode_steps.map_or(cap, |m| m.min(cap)));
+        }
+        self
+    }
+
+    /// The same run with the original code's training: every update trains all its epochs.
+    pub fn original_training(mut self) -> RunConfig {
+        self.learner.training.max_steps = None;
+        self
+    }
+
+    /// Checks the config read from `source` as method `method`: the error names the file.
+    pub fn check_as(self, method: &str, source: &Path) -> anyhow::Result<CheckedRun> {
+        let checked = self.check().with_context(|| source.display().to_string())?;
+        Ok(CheckedRun {
+            method: method.to_string(),
+            config: self,
+            params: checked.params,
+            learner: checked.learner,
+            task: checked.task,
+        })
+    }
+}
+
+/// What checking a [`RunConfig`] gives.
+pub struct CheckedParts {
+    params: LoopParams,
+    learner: NetParams,
+    task: &'static Task,
+}
+
+impl Check for RunConfig {
+    type Checked = CheckedParts;
+
+    /// Checks every part and that they fit together (the learner's input and output against the
+    /// env's spaces, the selector against the learner), building each part with the code that
+    /// builds it for the run.
+    fn check_at(&self, at: &FieldPath) -> Result<CheckedParts, ConfigError> {
+        if self.label.trim().is_empty() {
+            return Err(at
+                .field("label")
+                .error(format!("{:?}", self.label), "must not be empty"));
+        }
+        let task =
+            il_envs::task(&self.env).map_err(|e| at.field("env").error(format!("{:?}", self.env), e.to_string()))?;
+        let params = self.loop_config.check_at(&at.field("loop"))?;
+        build_selector(&self.selector, self.score_with.as_ref(), at)?;
+        let learner = self.learner.check_at(&at.field("learner"))?;
+        learner_fits_env(&self.learner, task.env().as_ref(), &at.field("learner"))?;
+        let needs_committee = self.selector.has_utility() || self.score_with.is_some();
+        if needs_committee && self.learner.dropout == DropoutConfig::None {
+            return Err(at.field("learner").field("dropout").error(
+                "none",
+                format!(
+                    "selector `{}` ranks states by a dropout committee, which needs dropout",
+                    self.score_with.as_ref().unwrap_or(&self.selector).name()
+                ),
+            ));
+        }
+        Ok(CheckedParts { params, learner, task })
+    }
+}
+
+/// The run's selector, with its `score_with` scorer, built by il-select (which checks both).
+fn build_selector(
+    selector: &SelectorConfig,
+    score_with: Option<&SelectorConfig>,
+    at: &FieldPath,
+) -> Result<BoxedSelector, ConfigError> {
+    il_select::build_with_score(selector, score_with, at).map_err(|e| match e {
+        il_select::BuildError::Config(c) => c,
+        other => at
+            .field("selector")
+            .error(format!("{:?}", selector.name()), other.to_string()),
+    })
+}
+
+fn learner_fits_env(learner: &NetConfig, env: &dyn Env, at: &FieldPath) -> Result<(), ConfigError> {
+    let obs_len = env.observation_space().flat_dim();
+    let learner_len: usize = learner.obs_shape.iter().product();
+    if obs_len != learner_len {
+        return Err(at.field("obs_shape").error(
+            format!("{:?}", learner.obs_shape),
+            format!("the env's observations have {obs_len} values"),
+        ));
+    }
+    let actions = env.action_space();
+    let head = at.field("head");
+    match (&learner.head, actions.discrete_n()) {
+        (HeadConfig::Categorical { classes }, Some(n)) if *classes == n => Ok(()),
+        (HeadConfig::Categorical { classes }, Some(n)) => Err(head
+            .field("classes")
+            .error(classes, format!("the env has {n} discrete actions"))),
+        (HeadConfig::Categorical { .. }, None) => Err(head
+            .field("kind")
+            .error("categorical", "the env's actions are continuous")),
+        (HeadConfig::Gaussian { max_action, .. }, None) if max_action.len() == actions.flat_dim() => Ok(()),
+        (HeadConfig::Gaussian { max_action, .. }, None) => Err(head.field("max_action").error(
+            format!("{max_action:?}"),
+            format!(
+                "has {} values: the env's actions have {}",
+                max_action.len(),
+                actions.flat_dim()
+            ),
+        )),
+        (HeadConfig::Gaussian { .. }, Some(_)) => {
+            Err(head.field("kind").error("gaussian", "the env's actions are discrete"))
+        }
+    }
+}
+
+/// A run config that passed every check, with its method id. The runner takes only this.
+#[derive(Clone, Debug)]
+pub struct CheckedRun {
+    method: String,
+    config: RunConfig,
+    params: LoopParams,
+    learner: NetParams,
+    task: &'static Task,
+}
+
+/// The parts of one run, freshly built.
+pub struct Parts {
+    /// The environment.
+    pub env: BoxedEnv,
+    /// Its built-in expert.
+    pub expert: BoxedExpert,
+    /// The selector (with its scorer).
+    pub selector: BoxedSelector,
+}
+
+impl CheckedRun {
+    /// The method id: the file stem (`dagger`, `uniform`, ...).
+    pub fn method(&self) -> &str {
+        &self.method
+    }
+
+    /// The config as checked (what `config.json` holds).
+    pub fn config(&self) -> &RunConfig {
+        &self.config
+    }
+
+    /// The checked loop parameters.
+    pub fn params(&self) -> &LoopParams {
+        &self.params
+    }
+
+    /// Builds the env, expert and selector of one run, with the code that checked them.
+    pub fn parts(&self) -> anyhow::Result<Parts> {
+        let selector = build_selector(
+            &self.config.selector,
+            self.config.score_with.as_ref(),
+            &FieldPath::root(),
+        )?;
+        Ok(Parts {
+            env: self.task.env(),
+            expert: self.task.expert(),
+            selector,
+        })
+    }
+
+    /// A fresh learner with weights drawn from `seed`.
+    pub fn new_learner(&self, seed: u64) -> NetLearner {
+        NetLearner::from_params(self.learner.clone(), seed)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::experiments_dir;
+
+    fn lunar(method: &str) -> RunConfig {
+        RunConfig::read(&experiments_dir().join("lunar-lander").join(format!("{method}.json"))).unwrap()
+    }
+
+    fn error(c: &RunConfig) -> String {
+        format!("{:#}", c.check().err().expect("the check fails"))
+    }
+
+    #[test]
+    fn a_method_file_is_its_figure_defaults_with_its_overrides() {
+        let (dagger, uniform) = (lunar("dagger"), lunar("uniform"));
+        assert_eq!(dagger.env, "lunar-lander");
+        assert_eq!(dagger.selector, SelectorConfig::All);
+        assert_eq!(dagger.loop_config.max_queries, Some(4000));
+        assert_eq!(dagger.learner.training.max_steps, None, "dagger.json's `null` override");
+        assert_eq!(uniform.learner.training.max_steps, Some(50), "the figure's default");
+        assert_eq!(dagger.learner.trunk, uniform.learner.trunk);
+    }
+
+    #[test]
+    fn a_whole_run_config_reads_as_it_was_written() {
+        let c = lunar("qbc-density");
+        let path = std::env::temp_dir().join(format!("qe-xtask-whole-{}.json", std::process::id()));
+        std::fs::write(&path, serde_json::to_string_pretty(&c).unwrap()).unwrap();
+        assert_eq!(RunConfig::read(&path).unwrap(), c);
+        std::fs::remove_file(path).unwrap();
+    }
+
+    #[test]
+    fn run_configs_that_do_not_fit_their_env_are_rejected_by_field() {
+        let mut c = lunar("uniform");
+        c.learner.obs_shape = vec![9];
+        assert!(error(&c).contains("`learner.obs_shape` = [9]"), "{}", error(&c));
+
+        let mut c = lunar("uniform");
+        c.learner.head = HeadConfig::Categorical { classes: 3 };
+        assert!(error(&c).contains("`learner.head.classes` = 3"), "{}", error(&c));
+
+        let mut c = lunar("uniform");
+        c.env = "lunar-landr".into();
+        assert!(error(&c).contains("`env` = \"lunar-landr\""), "{}", error(&c));
+
+        let mut c = lunar("uniform");
+        c.label = " ".into();
+        assert!(error(&c).contains("`label`"), "{}", error(&c));
+
+        let mut c = lunar("qbc");
+        c.learner.dropout = DropoutConfig::None;
+        assert!(error(&c).contains("`learner.dropout` = none"), "{}", error(&c));
+    }
+
+    #[test]
+    fn selector_errors_name_their_field_once() {
+        let mut c = lunar("qbc-density");
+        let SelectorConfig::Density { weight, .. } = &mut c.selector else {
+            panic!("qbc-density is a density selector")
+        };
+        *weight = -1.0;
+        let e = error(&c);
+        assert!(e.contains("`selector.weight` = -1"), "{e}");
+        assert!(!e.contains("selector.selector") && !e.contains("`selector`: "), "{e}");
+
+        let mut c = lunar("uniform");
+        c.score_with = Some(SelectorConfig::Uniform);
+        let e = error(&c);
+        assert!(e.contains("`score_with.name`") && e.contains("uniform"), "{e}");
+    }
+
+    #[test]
+    fn a_density_scorer_checks_and_builds() {
+        let mut c = lunar("uniform");
+        c.score_with = Some(lunar("qbc-density").selector);
+        let run = c.check_as("uniform", Path::new("uniform.json")).unwrap();
+        let parts = run.parts().unwrap();
+        assert_eq!(parts.selector.name(), "uniform");
+    }
+
+    #[test]
+    fn quick_runs_shrink_the_query_limit_and_evaluation() {
+        let quick = QuickConfig {
+            seeds: 1,
+            max_queries: 50,
+            eval_episodes: 2,
+            expert_episodes: 5,
+            max_episode_steps: Some(100),
+        };
+        let q = lunar("uniform").quick(&quick);
+        assert_eq!(q.loop_config.max_queries, Some(50));
+        assert_eq!(q.loop_config.eval_episodes, 2);
+        assert_eq!(q.loop_config.max_episode_steps, Some(100));
+        assert_eq!(lunar("uniform").original_training().learner.training.max_steps, None);
+    }
+}

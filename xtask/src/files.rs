@@ -1,0 +1,133 @@
+//! File helpers every command shares: crash-safe atomic writes (a uniquely named temporary file,
+//! fsync, rename, fsync of the folder) and JSON reads whose errors name the file.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use anyhow::Context;
+
+/// Writes `bytes` to `path` so that a reader, or a machine that loses power, sees the old file or
+/// the new one, never a part: the bytes go to a temporary file of a name no other writer uses
+/// (process id and a counter), which is flushed to disk, renamed onto `path`, and the rename
+/// flushed by an fsync of the folder. On an error the temporary file is removed and the old
+/// file stays as it was.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let tmp = tmp_path(path);
+    let written = std::fs::File::create(&tmp)
+        .and_then(|mut f| f.write_all(bytes).and_then(|()| f.sync_all()))
+        .with_context(|| format!("cannot write {}", tmp.display()));
+    if let Err(e) = written {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
+    }
+    if let Err(e) = std::fs::rename(&tmp, path) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e).with_context(|| format!("cannot move {} to {}", tmp.display(), path.display()));
+    }
+    sync_dir(path.parent().unwrap_or(Path::new(".")))
+}
+
+/// Flushes a folder's entries (a rename or a new file in it) to disk.
+pub fn sync_dir(dir: &Path) -> anyhow::Result<()> {
+    let dir = if dir.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        dir
+    };
+    std::fs::File::open(dir)
+        .and_then(|d| d.sync_all())
+        .with_context(|| format!("cannot flush the folder {}", dir.display()))
+}
+
+/// A temporary name beside `path` that no other writer, in this process or another, uses.
+fn tmp_path(path: &Path) -> PathBuf {
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let mut name = path.as_os_str().to_owned();
+    name.push(format!(
+        ".tmp-{}-{}",
+        std::process::id(),
+        COUNTER.fetch_add(1, Ordering::Relaxed)
+    ));
+    PathBuf::from(name)
+}
+
+/// Reads a JSON file into `T`, with the file, line and column in the error.
+pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> anyhow::Result<T> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{}: invalid config", path.display()))
+}
+
+/// Writes `value` as pretty JSON, atomically.
+pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> anyhow::Result<()> {
+    write_atomically(path, serde_json::to_string_pretty(value)?.as_bytes())
+}
+
+/// Creates `dir` if needed and checks that files can be written in it.
+pub fn ensure_writable_dir(dir: &Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create the output folder {}", dir.display()))?;
+    let probe = tmp_path(&dir.join(".write-test"));
+    std::fs::write(&probe, b"ok").with_context(|| format!("cannot write in the output folder {}", dir.display()))?;
+    let _ = std::fs::remove_file(probe);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn temp_dir(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("qe-xtask-files-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    #[test]
+    fn concurrent_atomic_writers_leave_one_whole_file_and_no_temporary_ones() {
+        let dir = temp_dir("atomic");
+        let path = dir.join("f.json");
+        let contents: Vec<Vec<u8>> = (0..8u8).map(|k| vec![b'a' + k; 64 * 1024]).collect();
+        std::thread::scope(|s| {
+            for c in &contents {
+                let path = &path;
+                s.spawn(move || {
+                    for _ in 0..20 {
+                        write_atomically(path, c).unwrap();
+                        let now = std::fs::read(path).unwrap();
+                        assert!(contents_of_one_writer(&now), "a reader saw a torn file");
+                    }
+                });
+            }
+        });
+        let names: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .collect();
+        assert_eq!(names, vec!["f.json".to_string()]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    fn contents_of_one_writer(bytes: &[u8]) -> bool {
+        bytes.len() == 64 * 1024 && bytes.iter().all(|&b| b == bytes[0])
+    }
+
+    #[test]
+    fn a_failed_write_keeps_the_old_file() {
+        let dir = temp_dir("failed");
+        let path = dir.join("sub").join("f.json");
+        // The folder does not exist: the write fails, naming the file, and leaves nothing behind.
+        let e = format!("{:#}", write_atomically(&path, b"new").unwrap_err());
+        assert!(e.contains("f.json.tmp-"), "{e}");
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        write_atomically(&path, b"old").unwrap();
+        // A folder where the file should be: the rename fails and the temporary file goes.
+        let blocked = dir.join("sub").join("blocked");
+        std::fs::create_dir_all(blocked.join("inside")).unwrap();
+        assert!(write_atomically(&blocked, b"x").is_err());
+        assert_eq!(std::fs::read(&path).unwrap(), b"old");
+        let left: Vec<_> = std::fs::read_dir(path.parent().unwrap()).unwrap().collect();
+        assert_eq!(left.len(), 2, "f.json and the folder `blocked`, no temporary file");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,229 @@
+//! Nothing computed is lost: runs killed with SIGKILL at random points and rerun, and shards run
+//! at once on one results folder (some killed midway), write what one uninterrupted process
+//! writes.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::Duration;
+
+fn xtask() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_xtask"))
+}
+
+fn output(mut c: Command) -> Output {
+    c.output().expect("the xtask binary runs")
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("qe-xtask-crash-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A run's records without their wall times, line by line.
+fn records(dir: &Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("records.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .map(|l| l.split(",\"wall_seconds\"").next().unwrap().to_string())
+        .collect()
+}
+
+/// A seeded xorshift, so the kill points are the same on every run of the test.
+struct Draws(u64);
+
+impl Draws {
+    fn below(&mut self, n: u64) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0 % n
+    }
+}
+
+/// A whole run config of PointMass: small, and with many iterations to kill.
+fn point_mass_config(dir: &Path) -> PathBuf {
+    let path = dir.join("point-mass.json");
+    let config = serde_json::json!({
+        "label": "crash test",
+        "env": "point-mass",
+        "selector": {"name": "uniform"},
+        "score_with": {"name": "qbc"},
+        "loop": {"iterations": 40, "budget": {"kind": "constant", "per_iteration": 2}, "eval_episodes": 2, "eval_every": 4},
+        "learner": {"obs_shape": [4], "trunk": {"kind": "mlp", "hidden": [16, 16]}, "head": {"kind": "categorical", "classes": 4},
+                    "training": {"max_steps": 5}}
+    });
+    std::fs::write(&path, serde_json::to_string_pretty(&config).unwrap()).unwrap();
+    path
+}
+
+fn run_command(config: &Path, out: &Path) -> Command {
+    let mut c = xtask();
+    c.args(["run", "--seed", "3", "--checkpoint-secs", "0", "--config"])
+        .arg(config)
+        .arg("--out")
+        .arg(out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    c
+}
+
+/// The two tests spawn many processes; one at a time keeps each one's timing its own.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+#[test]
+fn runs_killed_at_random_points_and_rerun_write_what_an_uninterrupted_run_writes() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let kills: u64 = if std::env::var_os("QE_SLOW_TESTS").is_some() {
+        50
+    } else {
+        12
+    };
+    let dir = temp_dir("kill");
+    let config = point_mass_config(&dir);
+    let whole = dir.join("whole");
+    let o = output(run_command(&config, &whole));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let total = records(&whole).len() as u64;
+
+    // Each kill lands while the run writes: once its records reach a random later line, after a
+    // random few hundred microseconds more (inside an iteration, a record or a checkpoint). A
+    // round kills one run folder until the run is done, then checks it; rounds go on until
+    // `kills` kills have landed.
+    let mut draws = Draws(0x9E37_79B9_7F4A_7C15);
+    let (mut landed, mut round) = (0, 0);
+    while landed < kills {
+        assert!(round < 4 * kills, "kills do not land: {landed} in {round} rounds");
+        let killed = dir.join(format!("killed-{round}"));
+        for spawned in 0.. {
+            assert!(
+                spawned <= 2 * total,
+                "round {round}: the run does not progress between kills"
+            );
+            let done = records(&killed).len() as u64;
+            if done >= total {
+                break;
+            }
+            // At least one more record before the kill, so that every round ends.
+            let target = done + 1 + draws.below(total - done);
+            let mut child = run_command(&config, &killed).spawn().unwrap();
+            while (records(&killed).len() as u64) < target && child.try_wait().unwrap().is_none() {
+                std::thread::sleep(Duration::from_micros(200));
+            }
+            std::thread::sleep(Duration::from_micros(draws.below(800)));
+            let _ = child.kill(); // SIGKILL; the run may have finished already
+            landed += u64::from(!child.wait().unwrap().success());
+            assert!(
+                records(&whole).starts_with(&records(&killed)),
+                "after a kill the records are a prefix of the uninterrupted run's"
+            );
+        }
+        let o = output(run_command(&config, &killed));
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(
+            records(&killed),
+            records(&whole),
+            "round {round}: records, wall times aside"
+        );
+        let left: Vec<_> = std::fs::read_dir(&killed)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .filter(|n| n.contains("unreadable") || n.contains(".tmp-"))
+            .collect();
+        assert!(left.is_empty(), "round {round}: left behind {left:?}");
+        round += 1;
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+fn quick(out: &Path, more: &[&str]) -> Command {
+    let mut c = xtask();
+    c.args([
+        "reproduce-figures",
+        "--quick",
+        "--figure",
+        "lunar-lander",
+        "--jobs",
+        "1",
+        "--out",
+    ])
+    .arg(out)
+    .args(more)
+    .stdout(Stdio::null())
+    .stderr(Stdio::piped());
+    c
+}
+
+fn run_records(out: &Path) -> Vec<(String, Vec<String>)> {
+    let runs = out.join("runs/lunar-lander");
+    let mut all = Vec::new();
+    for method in std::fs::read_dir(&runs).unwrap() {
+        let method = method.unwrap().path();
+        let name = method.file_name().unwrap().to_string_lossy().to_string();
+        all.push((name, records(&method.join("seed-0"))));
+    }
+    all.sort();
+    all
+}
+
+/// Fails naming the first method and line where two results differ (not the whole records).
+fn assert_same_runs(got: &[(String, Vec<String>)], want: &[(String, Vec<String>)]) {
+    let names = |r: &[(String, Vec<String>)]| r.iter().map(|(m, _)| m.clone()).collect::<Vec<_>>();
+    assert_eq!(names(got), names(want), "the methods run");
+    for ((method, a), (_, b)) in got.iter().zip(want) {
+        if let Some(k) = (0..a.len().max(b.len())).find(|&k| a.get(k) != b.get(k)) {
+            panic!(
+                "{method}: {} records against {}; first difference at line {}:\n  got  {:?}\n  want {:?}",
+                a.len(),
+                b.len(),
+                k + 1,
+                a.get(k),
+                b.get(k)
+            );
+        }
+    }
+}
+
+#[test]
+fn shards_run_at_once_on_one_folder_some_killed_write_what_one_process_writes() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = temp_dir("shards");
+    let single = dir.join("single");
+    let o = output(quick(&single, &[]));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    // Four shards and a second copy of shards 1 and 2, all at once on one folder; one copy is
+    // killed midway.
+    let shared = dir.join("shared");
+    let shards = ["1/4", "2/4", "3/4", "4/4", "1/4", "2/4"];
+    let mut children: Vec<_> = shards
+        .iter()
+        .map(|s| quick(&shared, &["--shard", s]).spawn().unwrap())
+        .collect();
+    std::thread::sleep(Duration::from_millis(1500));
+    let _ = children[4].kill();
+    for mut c in children {
+        let _ = c.wait().unwrap();
+    }
+    // Rerun every shard (what a resubmitted array does), then merge.
+    for s in &shards[..4] {
+        let o = output(quick(&shared, &["--shard", s]));
+        assert!(o.status.success(), "shard {s}: {}", String::from_utf8_lossy(&o.stderr));
+    }
+    let o = output(quick(&shared, &[]));
+    let e = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "{e}");
+    assert!(e.contains("6 finished already, 0 to do"), "{e}");
+    assert_same_runs(&run_records(&shared), &run_records(&single));
+    assert_eq!(
+        std::fs::read_to_string(shared.join("expert/lunar-lander.json")).unwrap(),
+        std::fs::read_to_string(single.join("expert/lunar-lander.json")).unwrap()
+    );
+    let invocations = std::fs::read_dir(shared.join("invocations")).unwrap().count();
+    assert!(
+        invocations >= 6,
+        "one file per invocation that ran something: {invocations}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
