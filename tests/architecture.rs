@@ -72,6 +72,7 @@ fn crates_depend_on_each_other_only_along_the_allowed_directions() {
         ("il-experts", &["il-core"][..]),
         ("il-experiments", &[][..]),
         ("il-tests", &[][..]),
+        ("workspace-hack", &[][..]),
         (
             "xtask",
             &[
@@ -81,6 +82,7 @@ fn crates_depend_on_each_other_only_along_the_allowed_directions() {
                 "il-envs",
                 "il-experts",
                 "il-experiments",
+                "workspace-hack",
             ][..],
         ),
     ]);
@@ -94,6 +96,39 @@ fn crates_depend_on_each_other_only_along_the_allowed_directions() {
                 "`{krate}` depends on `{dep}`, which ARCHITECTURE.md does not allow"
             );
         }
+    }
+}
+
+#[test]
+fn every_crate_takes_the_workspace_hack_and_the_libraries_only_for_their_tests() {
+    // The hack gives every build one feature set (crates/workspace-hack/Cargo.toml); as a
+    // dev-dependency it never reaches a user of the libraries, who would otherwise build burn
+    // and rapier for il-core.
+    let meta = cargo_metadata();
+    let members: BTreeSet<&str> = meta["workspace_members"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m.as_str().unwrap())
+        .collect();
+    for p in meta["packages"].as_array().unwrap() {
+        let name = p["name"].as_str().unwrap();
+        if !members.contains(p["id"].as_str().unwrap()) || name == "workspace-hack" {
+            continue;
+        }
+        let kinds: Vec<&str> = p["dependencies"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|d| d["name"] == "workspace-hack")
+            .map(|d| d["kind"].as_str().unwrap_or("normal"))
+            .collect();
+        let want = if name == "xtask" { "normal" } else { "dev" };
+        assert_eq!(
+            kinds,
+            [want],
+            "`{name}` takes workspace-hack as {kinds:?}; it must be one {want} dependency"
+        );
     }
 }
 

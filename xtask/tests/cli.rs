@@ -25,6 +25,61 @@ fn records(dir: &Path) -> String {
     std::fs::read_to_string(dir.join("runs/lunar-lander/uniform/seed-0/records.jsonl")).unwrap()
 }
 
+/// The last line of `records.jsonl` with `field` set, as a number.
+fn last_value(records: &str, field: &str) -> f64 {
+    records
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()[field].as_f64())
+        .last()
+        .unwrap_or_else(|| panic!("no record has `{field}`"))
+}
+
+/// The report's "Where each method ended" row of each method equals what its runs' records say:
+/// the mean over seeds of the last record's query count and of the last evaluated return,
+/// recomputed here from `records.jsonl` rather than from the report's own summaries.
+fn report_numbers_match_the_records(report: &str, out: &Path) {
+    let figure_runs = out.join("runs/lunar-lander");
+    let mut methods = 0;
+    for method in std::fs::read_dir(&figure_runs).unwrap() {
+        let method = method.unwrap().path();
+        let name = method.file_name().unwrap().to_str().unwrap().to_string();
+        let file = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../data/experiments/lunar-lander/{name}.json"));
+        let declared: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(file).unwrap()).unwrap();
+        let label = declared["label"].as_str().unwrap();
+        let (mut queries, mut returns) = (Vec::new(), Vec::new());
+        for seed in std::fs::read_dir(&method).unwrap() {
+            let records = std::fs::read_to_string(seed.unwrap().path().join("records.jsonl")).unwrap();
+            queries.push(last_value(&records, "total_queries"));
+            returns.push(last_value(&records, "eval_mean_return"));
+        }
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        let row = format!("| {label} | {:.0} | {:.1}", mean(&queries), mean(&returns));
+        assert!(
+            report.lines().any(|l| l.starts_with(&row)),
+            "no row `{row}...` in the report's endings table:\n{report}"
+        );
+        methods += 1;
+    }
+    assert!(methods >= 2, "the quick LunarLander figure runs several methods");
+    for panel in ["reward", "reward-zoom"] {
+        let svg = std::fs::read_to_string(out.join(format!("figures/lunar-lander-{panel}.svg"))).unwrap();
+        // One mean curve per method, each drawn as a polyline with several points.
+        let curves = svg
+            .split("<polyline")
+            .skip(1)
+            .filter(|p| {
+                p.split("points=\"")
+                    .nth(1)
+                    .is_some_and(|pts| pts.split(' ').count() >= 3)
+            })
+            .count();
+        assert!(
+            curves >= methods,
+            "{panel}: {curves} curves drawn for {methods} methods"
+        );
+    }
+}
+
 #[test]
 fn the_quick_reproduction_writes_a_marked_report_with_plots_and_a_rerun_changes_nothing() {
     let out = temp_dir("quick");
@@ -49,6 +104,7 @@ fn the_quick_reproduction_writes_a_marked_report_with_plots_and_a_rerun_changes_
         let svg = std::fs::read_to_string(out.join(format!("figures/lunar-lander-{panel}.svg"))).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("QE-DAgger, uniform"), "{panel}");
     }
+    report_numbers_match_the_records(&report, &out);
     let before = records(&out);
     assert!(before.lines().count() > 10);
 
