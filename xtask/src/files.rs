@@ -1,11 +1,66 @@
 //! File helpers every command shares: crash-safe atomic writes (a uniquely named temporary file,
-//! fsync, rename, fsync of the folder) and JSON reads whose errors name the file.
+//! fsync, rename, fsync of the folder), appends, JSON reads whose errors name the file, and the
+//! test hook that makes the disk look full.
 
+use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use anyhow::Context;
+
+/// The environment variable of the full-disk test hook: with `QE_TEST_DISK_FULL_AFTER_BYTES=N`,
+/// this process's writes of results (atomic writes and appends) stop after N bytes in all and
+/// fail as on a full disk, leaving what a full disk leaves (the bytes that fitted). The tests
+/// use it to check that no kind of write loses what was written before it.
+pub const DISK_FULL_AFTER_BYTES: &str = "QE_TEST_DISK_FULL_AFTER_BYTES";
+
+/// Bytes left before the hook's disk is full, if the hook is on; an error if its variable is not
+/// a byte count.
+fn disk_room() -> std::io::Result<Option<&'static AtomicU64>> {
+    static ROOM: OnceLock<Result<Option<AtomicU64>, String>> = OnceLock::new();
+    let room = ROOM.get_or_init(|| match std::env::var(DISK_FULL_AFTER_BYTES) {
+        Err(_) => Ok(None),
+        Ok(value) => value
+            .parse()
+            .map(|bytes| Some(AtomicU64::new(bytes)))
+            .map_err(|_| format!("{DISK_FULL_AFTER_BYTES}={value:?} is not a byte count")),
+    });
+    room.as_ref()
+        .map(Option::as_ref)
+        .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidInput, e.clone()))
+}
+
+/// `file.write_all(bytes)`, through the full-disk hook.
+fn write_all(file: &mut File, bytes: &[u8]) -> std::io::Result<()> {
+    let Some(room) = disk_room()? else {
+        return file.write_all(bytes);
+    };
+    let before = room
+        .fetch_update(Ordering::SeqCst, Ordering::SeqCst, |r| {
+            Some(r.saturating_sub(bytes.len() as u64))
+        })
+        .unwrap_or(0);
+    let fits = before.min(bytes.len() as u64) as usize;
+    file.write_all(&bytes[..fits])?;
+    if fits < bytes.len() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::StorageFull,
+            format!("no space left on device (the test hook {DISK_FULL_AFTER_BYTES})"),
+        ));
+    }
+    Ok(())
+}
+
+/// Appends `bytes` to the open `file` (at `path`, for errors) and hands them to the operating
+/// system. A failed append may leave part of `bytes` at the end of the file, as a crash would:
+/// readers of appended files drop a last line without its newline.
+pub fn append(file: &mut File, path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    write_all(file, bytes)
+        .and_then(|()| file.flush())
+        .with_context(|| format!("cannot append to {}", path.display()))
+}
 
 /// Writes `bytes` to `path` so that a reader, or a machine that loses power, sees the old file or
 /// the new one, never a part: the bytes go to a temporary file of a name no other writer uses
@@ -14,9 +69,9 @@ use anyhow::Context;
 /// file stays as it was.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     let tmp = tmp_path(path);
-    let written = std::fs::File::create(&tmp)
-        .and_then(|mut f| f.write_all(bytes).and_then(|()| f.sync_all()))
-        .with_context(|| format!("cannot write {}", tmp.display()));
+    let written = File::create(&tmp)
+        .and_then(|mut f| write_all(&mut f, bytes).and_then(|()| f.sync_all()))
+        .with_context(|| format!("cannot write {} (through {})", path.display(), tmp.display()));
     if let Err(e) = written {
         let _ = std::fs::remove_file(&tmp);
         return Err(e);
@@ -35,7 +90,7 @@ pub fn sync_dir(dir: &Path) -> anyhow::Result<()> {
     } else {
         dir
     };
-    std::fs::File::open(dir)
+    File::open(dir)
         .and_then(|d| d.sync_all())
         .with_context(|| format!("cannot flush the folder {}", dir.display()))
 }

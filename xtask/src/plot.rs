@@ -7,6 +7,7 @@ use anyhow::anyhow;
 use plotters::prelude::*;
 
 use crate::curves::Band;
+use crate::files::write_atomically;
 
 /// One method's curve on a panel.
 pub struct Curve<'a> {
@@ -47,8 +48,15 @@ const COLORS: [RGBColor; 6] = [
     RGBColor(140, 86, 75),
 ];
 
-/// Writes the panel as an SVG at `path`.
+/// Writes the panel as an SVG at `path`, atomically (drawn in memory first).
 pub fn draw(panel: &PanelPlot<'_>, path: &Path) -> anyhow::Result<()> {
+    let mut svg = String::new();
+    render(panel, path, &mut svg)?;
+    write_atomically(path, svg.as_bytes())
+}
+
+/// Draws the panel into `svg`; `path` only names it in errors.
+fn render(panel: &PanelPlot<'_>, path: &Path, svg: &mut String) -> anyhow::Result<()> {
     let err = |e: String| anyhow!("cannot draw {}: {e}", path.display());
     let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
     for c in &panel.curves {
@@ -72,7 +80,7 @@ pub fn draw(panel: &PanelPlot<'_>, path: &Path) -> anyhow::Result<()> {
     let pad = ((y1 - y0) * 0.05).max(1e-6);
     let (y0, y1) = (y0 - pad, y1 + pad);
 
-    let root = SVGBackend::new(path, (900, 560)).into_drawing_area();
+    let root = SVGBackend::with_string(svg, (900, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(panel.title, ("sans-serif", 22))

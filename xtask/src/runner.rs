@@ -5,7 +5,6 @@
 //! A rerun of a finished run does nothing; a rerun of an unfinished one continues from its
 //! checkpoint and writes what an uninterrupted run would have written (wall times aside).
 
-use std::io::Write;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -15,7 +14,7 @@ use il_nets::NetLearner;
 
 use crate::checkpoint::{self, Header};
 use crate::experiment::{CheckedRun, RunConfig};
-use crate::files::write_atomically;
+use crate::files::{append, write_atomically};
 use crate::results::{RunDir, Summary, save_learner};
 
 /// Where a run stands, for progress bars.
@@ -119,9 +118,7 @@ pub fn run(
     };
     while !dagger.is_finished() {
         let record = dagger.iterate().with_context(|| format!("run {}", path.display()))?;
-        out.write_all((record.to_json_line() + "\n").as_bytes())
-            .and_then(|()| out.flush())
-            .with_context(|| format!("cannot append to {}", records_path.display()))?;
+        append(&mut out, &records_path, (record.to_json_line() + "\n").as_bytes())?;
         let (fraction, iteration, total_queries) = (limit_fraction(&record), record.iteration, record.total_queries);
         if record.eval_mean_return.is_some() {
             last_evaluated = Some(record);
@@ -276,6 +273,7 @@ pub fn progress_message(p: &Progress) -> String {
 
 #[cfg(test)]
 mod tests {
+    use std::io::Write;
     use std::path::Path;
 
     use il_core::LoopConfig;

@@ -227,3 +227,105 @@ fn shards_run_at_once_on_one_folder_some_killed_write_what_one_process_writes() 
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The complete lines of a run's records (a full disk may leave the last one cut short), wall
+/// times aside.
+fn complete_records(dir: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(dir.join("records.jsonl")).unwrap_or_default();
+    text.split_inclusive('\n')
+        .filter(|l| l.ends_with('\n'))
+        .map(|l| l.split(",\"wall_seconds\"").next().unwrap().to_string())
+        .collect()
+}
+
+/// Runs the PointMass config into `out` with the disk full after `bytes` bytes.
+fn run_on_a_disk_of(config: &Path, out: &Path, bytes: u64) -> Output {
+    let mut c = run_command(config, out);
+    c.env("QE_TEST_DISK_FULL_AFTER_BYTES", bytes.to_string());
+    output(c)
+}
+
+#[test]
+fn a_full_disk_at_any_write_stops_the_run_with_one_line_naming_the_file_and_loses_nothing() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = temp_dir("disk-full");
+    let config = point_mass_config(&dir);
+    let whole = dir.join("whole");
+    let o = output(run_command(&config, &whole));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    // The bytes an uninterrupted run writes, found by bisection: the smallest disk it fits on.
+    let fits = |bytes: u64| {
+        let out = dir.join(format!("probe-{bytes}"));
+        let ok = run_on_a_disk_of(&config, &out, bytes).status.success();
+        std::fs::remove_dir_all(&out).unwrap();
+        ok
+    };
+    let (mut small, mut large) = (0u64, 1u64 << 26);
+    assert!(fits(large), "the run fits on 64 MiB");
+    while large - small > 1 {
+        let mid = (small + large) / 2;
+        if fits(mid) { large = mid } else { small = mid }
+    }
+    let total = large;
+    assert!(total > 50_000, "the run writes checkpoints: {total} bytes");
+
+    // Disks that fill at the first byte, inside the config, the records and checkpoints, the
+    // final learner and done.json (the last file written). Runs differ only in their wall
+    // times, a few bytes of the records: the sizes keep well away from `total`.
+    let size = |name: &str| std::fs::metadata(whole.join(name)).unwrap().len();
+    let (config_bytes, done, learner) = (size("config.json"), size("done.json"), size("learner.bin"));
+    let first_record = std::fs::read_to_string(whole.join("records.jsonl"))
+        .unwrap()
+        .lines()
+        .next()
+        .unwrap()
+        .len() as u64
+        + 1;
+    // The first iteration writes its record, then its checkpoint: the learner, then checkpoint.bin
+    // (which holds the config, so more than 200 bytes).
+    let first_checkpoint = config_bytes + first_record + learner;
+    let mut sizes: Vec<u64> = vec![
+        0,
+        config_bytes / 2,
+        config_bytes + first_record / 2,
+        config_bytes + first_record + learner / 2,
+        first_checkpoint + 200,
+        total - done / 2,
+        total - done - learner / 2,
+    ];
+    let mut draws = Draws(0x2545_F491_4F6C_DD1D);
+    sizes.extend((0..12).map(|_| draws.below(total - done - learner)));
+    for bytes in sizes {
+        let out = dir.join(format!("full-at-{bytes}"));
+        let o = run_on_a_disk_of(&config, &out, bytes);
+        let e = String::from_utf8_lossy(&o.stderr).to_string();
+        assert!(!o.status.success(), "disk of {bytes} bytes: the run cannot finish");
+        assert_eq!(e.lines().count(), 1, "disk of {bytes} bytes: one line\n{e}");
+        assert!(
+            e.starts_with("error: cannot ")
+                && e.contains(out.to_str().unwrap())
+                && e.contains("no space left on device"),
+            "disk of {bytes} bytes: the error names the file and the cause: {e}"
+        );
+        assert!(
+            complete_records(&whole).starts_with(&complete_records(&out)),
+            "disk of {bytes} bytes: the records written are the uninterrupted run's"
+        );
+        let o = output(run_command(&config, &out));
+        let e = String::from_utf8_lossy(&o.stderr).to_string();
+        assert!(o.status.success(), "disk of {bytes} bytes, rerun: {e}");
+        assert!(
+            !e.contains("unreadable"),
+            "disk of {bytes} bytes: a checkpoint was torn: {e}"
+        );
+        assert_eq!(records(&out), records(&whole), "disk of {bytes} bytes, rerun: records");
+        let left: Vec<_> = std::fs::read_dir(&out)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .filter(|n| n.contains(".tmp-"))
+            .collect();
+        assert!(left.is_empty(), "disk of {bytes} bytes: left behind {left:?}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

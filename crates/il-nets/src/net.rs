@@ -1,7 +1,7 @@
 //! The burn module: dense and convolution layers with seeded init, dropout sites fed by our own
 //! masks, the forward pass and the regularisers.
 
-use burn::module::{Module, Param};
+use burn::module::{Module, Param, ParamId};
 use burn::tensor::activation::{relu, sigmoid, tanh};
 use burn::tensor::module::conv2d;
 use burn::tensor::ops::ConvOptions;
@@ -158,11 +158,40 @@ impl Net {
         let log_var = params
             .heteroscedastic()
             .then(|| Dense::new(rng, width, params.out_dim(), p0, device));
-        Net {
+        let mut net = Net {
             convs,
             trunk,
             head,
             log_var,
+        };
+        net.number_params();
+        net
+    }
+
+    /// Gives the parameters the ids 1, 2, ... in a fixed order. burn draws a random id for each
+    /// new parameter, and the ids are saved with the weights and key the optimiser's state, so
+    /// without this two runs of one seed would write learner files that differ in their bytes.
+    fn number_params(&mut self) {
+        let mut next = 0u64;
+        let mut id = || {
+            next += 1;
+            ParamId::from(next)
+        };
+        for c in &mut self.convs {
+            c.weight.id = id();
+            c.bias.id = id();
+        }
+        for d in self
+            .trunk
+            .iter_mut()
+            .chain([&mut self.head])
+            .chain(self.log_var.iter_mut())
+        {
+            d.weight.id = id();
+            d.bias.id = id();
+            if let Some(p) = d.p_logit.as_mut() {
+                p.id = id();
+            }
         }
     }
 

@@ -50,6 +50,24 @@ fn take<'a>(input: &mut &'a [u8], path: &Path, what: &str) -> Result<&'a [u8], N
     Ok(body)
 }
 
+/// The burnpack `bytes` rewritten with their tensors' data in name order. burn's optimiser lists
+/// its per-parameter state in hash-map order, which changes from process to process; the
+/// tensors' names and values do not, so the rewritten bytes are the same whenever the state is.
+fn canonical_pack(bytes: Bytes) -> Result<Bytes, burn_pack::Error> {
+    let reader = burn_pack::Reader::from_bytes(bytes)?;
+    let scalars = reader.scalars().clone();
+    let metadata = reader.metadata().clone();
+    // `into_tensors` yields them in name order (the pack's index is sorted by name).
+    let mut writer = burn_pack::Writer::new(reader.into_tensors()?);
+    for (key, value) in &scalars {
+        writer = writer.with_scalar(key, *value);
+    }
+    for (key, value) in &metadata {
+        writer = writer.with_metadata(key, value);
+    }
+    writer.into_bytes()
+}
+
 impl NetLearner {
     /// Writes the learner to `path`: its config, seed and counters, the weights and the Adam
     /// state, so that a loaded learner predicts and trains on exactly as this one would.
@@ -86,7 +104,8 @@ impl NetLearner {
         let optim = self
             .optim
             .into_bytes()
-            .map_err(|e| bad(format!("cannot encode the optimiser state: {e:?}")))?;
+            .map_err(|e| bad(format!("cannot encode the optimiser state: {e:?}")))
+            .and_then(|b| canonical_pack(b).map_err(|e| bad(format!("cannot encode the optimiser state: {e:?}"))))?;
         let mut out = MAGIC.to_vec();
         section(&mut out, &header);
         section(&mut out, &model);

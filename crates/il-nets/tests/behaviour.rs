@@ -275,6 +275,22 @@ fn same_seed_same_weights_and_predictions() {
 }
 
 #[test]
+fn same_seed_and_updates_write_the_same_learner_file_byte_for_byte() {
+    // Weights, Adam state and the parameters' ids: a saved learner is a pure function of the
+    // seed, the config and the calls, so run folders can be compared with a checksum.
+    let data = set(&rings(100, 5));
+    let bytes = |config: NetConfig| {
+        let mut l = NetLearner::new(config, 4).unwrap();
+        l.update(&data, &mut rng(8)).unwrap();
+        l.to_bytes().unwrap()
+    };
+    assert_eq!(bytes(small_categorical()), bytes(small_categorical()));
+    let mut concrete = small_categorical();
+    concrete.dropout = DropoutConfig::concrete();
+    assert_eq!(bytes(concrete.clone()), bytes(concrete));
+}
+
+#[test]
 fn save_load_predicts_and_trains_on_identically() {
     let dir = std::env::temp_dir().join(format!("il-nets-test-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
