@@ -107,10 +107,26 @@ fn tmp_path(path: &Path) -> PathBuf {
     PathBuf::from(name)
 }
 
-/// Reads a JSON file into `T`, with the file, line and column in the error.
+/// Reads a JSON file into `T`, with the file, the field's path, line and column in the error.
 pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> anyhow::Result<T> {
     let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{}: invalid config", path.display()))
+    serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(&text))
+        .map_err(|e| anyhow::anyhow!("{}: {}", field_of(e.path()), e.inner()))
+        .with_context(|| format!("{}: invalid config", path.display()))
+}
+
+/// A JSON value (a merged config) into `T`, with the field's path in the error:
+/// `learner.training.batch_size: invalid type: string "big", expected usize`.
+pub fn from_value<T: serde::de::DeserializeOwned>(value: serde_json::Value) -> anyhow::Result<T> {
+    serde_path_to_error::deserialize(value).map_err(|e| anyhow::anyhow!("{}: {}", field_of(e.path()), e.inner()))
+}
+
+/// A field's path as the config checks write it; the whole config is `(the config)`.
+fn field_of(path: &serde_path_to_error::Path) -> String {
+    match path.to_string().as_str() {
+        "." => "(the config)".to_string(),
+        p => p.to_string(),
+    }
 }
 
 /// Writes `value` as pretty JSON, atomically.

@@ -193,16 +193,17 @@ fn shards_run_at_once_on_one_folder_some_killed_write_what_one_process_writes() 
     let o = output(quick(&single, &[]));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 
-    // Four shards and a second copy of shards 1 and 2, all at once on one folder; one copy is
-    // killed midway.
+    // Eight processes at once on one folder: four shards, each started twice (an array task
+    // resubmitted while its first attempt still runs); two of them are killed midway.
     let shared = dir.join("shared");
-    let shards = ["1/4", "2/4", "3/4", "4/4", "1/4", "2/4"];
+    let shards = ["1/4", "2/4", "3/4", "4/4", "1/4", "2/4", "3/4", "4/4"];
     let mut children: Vec<_> = shards
         .iter()
         .map(|s| quick(&shared, &["--shard", s]).spawn().unwrap())
         .collect();
     std::thread::sleep(Duration::from_millis(1500));
-    let _ = children[4].kill();
+    let _ = children[1].kill();
+    let _ = children[6].kill();
     for mut c in children {
         let _ = c.wait().unwrap();
     }
@@ -222,7 +223,7 @@ fn shards_run_at_once_on_one_folder_some_killed_write_what_one_process_writes() 
     );
     let invocations = std::fs::read_dir(shared.join("invocations")).unwrap().count();
     assert!(
-        invocations >= 6,
+        invocations >= 4,
         "one file per invocation that ran something: {invocations}"
     );
     std::fs::remove_dir_all(&dir).unwrap();

@@ -74,13 +74,42 @@ impl std::fmt::Debug for ExternalExpert {
     }
 }
 
+/// `s` for an error message: control characters escaped (so the message stays one line), at most
+/// [`QUOTE_CHARS`] characters.
 fn quote(s: &str) -> String {
     let s = s.trim_end();
-    if s.chars().count() <= QUOTE_CHARS {
-        s.to_string()
-    } else {
-        format!("{}...", s.chars().take(QUOTE_CHARS).collect::<String>())
+    let mut out = String::new();
+    for (i, c) in s.chars().enumerate() {
+        if i == QUOTE_CHARS {
+            out.push_str("...");
+            break;
+        }
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
     }
+    out
+}
+
+/// The action of one reply line, or why the line is not a reply: `{"action": 2}` (an index) or
+/// `{"action": [0.1, -0.3]}` (finite values; a number beyond f32's range is refused rather than
+/// turned into an infinity).
+fn parse_reply(line: &str) -> Result<Action, String> {
+    let value: serde_json::Value = serde_json::from_str(line).map_err(|e| format!("not JSON ({e})"))?;
+    let action = value.get("action").ok_or("no `action` field")?;
+    let action = serde_json::from_value::<Action>(action.clone())
+        .map_err(|_| "`action` is neither a non-negative integer nor a list of numbers".to_string())?;
+    if let Action::Continuous(v) = &action
+        && let Some(i) = v.iter().position(|x| !x.is_finite())
+    {
+        return Err(format!(
+            "`action` value {i} ({}) does not fit an f32",
+            value["action"][i]
+        ));
+    }
+    Ok(action)
 }
 
 impl ExternalExpert {
@@ -258,7 +287,7 @@ impl Expert for ExternalExpert {
             }
             Err(RecvTimeoutError::Timeout) => return Err(self.die(Dead::TimedOut(self.options.timeout), &sent)),
         };
-        let malformed = |why: &str| {
+        parse_reply(&line).map_err(|why| {
             ExpertError::new(format!(
                 "expert `{}` replied `{}` to `{}`: {why}; expected one line like {{\"action\": 2}} or \
                  {{\"action\": [0.1, -0.3]}} (the expert is still running)",
@@ -266,12 +295,7 @@ impl Expert for ExternalExpert {
                 quote(&line),
                 quote(&sent)
             ))
-        };
-        let value: serde_json::Value =
-            serde_json::from_str(&line).map_err(|e| malformed(&format!("not JSON ({e})")))?;
-        let action = value.get("action").ok_or_else(|| malformed("no `action` field"))?;
-        serde_json::from_value::<Action>(action.clone())
-            .map_err(|_| malformed("`action` is neither a non-negative integer nor a list of numbers"))
+        })
     }
 }
 
@@ -291,6 +315,10 @@ impl Drop for ExternalExpert {
         let _ = self.child.wait();
     }
 }
+
+#[cfg(test)]
+#[path = "reply_tests.rs"]
+mod reply_tests;
 
 #[cfg(test)]
 mod tests {

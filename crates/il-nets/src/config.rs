@@ -349,6 +349,13 @@ impl Check for NetConfig {
         if self.committee_passes == 0 {
             return Err(err("committee_passes", &0, "must be at least 1"));
         }
+        if let Some(field) = self.too_large() {
+            return Err(err(
+                field,
+                &format!("{:?}", if field == "obs_shape" { shape } else { hidden }),
+                &format!("the net would have more than {MAX_PARAMS} parameters (16 GiB of f32)"),
+            ));
+        }
         if let Some(feature) = self.backend.missing_feature() {
             return Err(err(
                 "backend",
@@ -357,6 +364,60 @@ impl Check for NetConfig {
             ));
         }
         Ok(NetParams(self.clone()))
+    }
+}
+
+/// Most parameters a learner may have: 2^32 f32 values take 16 GiB.
+const MAX_PARAMS: u64 = 1 << 32;
+
+impl NetConfig {
+    /// Which field makes the net larger than [`MAX_PARAMS`] (`obs_shape` when the observation
+    /// alone has too many values), computed without overflow; `None` when it fits. Shapes and
+    /// widths are already known to be positive, and CNN frames large enough.
+    fn too_large(&self) -> Option<&'static str> {
+        let big = |n: u64| n > MAX_PARAMS;
+        let obs = self
+            .obs_shape
+            .iter()
+            .try_fold(1u64, |acc, &d| acc.checked_mul(d as u64))
+            .filter(|&n| !big(n));
+        let Some(obs) = obs else {
+            return Some("obs_shape");
+        };
+        let out = match &self.head {
+            HeadConfig::Categorical { classes } => *classes as u64,
+            HeadConfig::Gaussian { max_action, .. } => max_action.len() as u64,
+        };
+        let (mut total, mut width, hidden) = match &self.trunk {
+            TrunkConfig::Mlp { hidden } => (0u64, obs, hidden),
+            TrunkConfig::NatureCnn { hidden } => {
+                let mut channels = self.obs_shape[0] as u64;
+                let mut total = 0u64;
+                for &(k, _, out) in &crate::net::NATURE_CONVS {
+                    total += channels * (k * k) as u64 * out as u64 + out as u64;
+                    channels = out as u64;
+                }
+                let h = cnn_out_side(self.obs_shape[1]).expect("checked") as u64;
+                let w = cnn_out_side(self.obs_shape[2]).expect("checked") as u64;
+                (total, channels * h * w, hidden)
+            }
+        };
+        // The dense layers, then the head and a log-variance head of the same size.
+        let mut add = |inputs: u64, outputs: u64| {
+            let layer = inputs.checked_mul(outputs).and_then(|n| n.checked_add(outputs + 1));
+            total = layer.and_then(|l| total.checked_add(l)).filter(|&t| !big(t))?;
+            Some(())
+        };
+        for &h in hidden {
+            if add(width, h as u64).is_none() {
+                return Some("trunk.hidden");
+            }
+            width = h as u64;
+        }
+        add(width, out)
+            .and_then(|()| add(width, out))
+            .is_none()
+            .then_some("trunk.hidden")
     }
 }
 
@@ -418,108 +479,5 @@ impl TryFrom<NetConfig> for NetParams {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The LunarLander learner of `data/experiments/lunar-lander/figure.json`, written out.
-    fn lunar() -> NetConfig {
-        let mut c = NetConfig::categorical(8, 4, vec![16, 16, 16]);
-        c.training.l2 = 1e-4;
-        c
-    }
-
-    fn cnn() -> NetConfig {
-        let mut c = NetConfig::categorical(0, 6, vec![]);
-        c.obs_shape = vec![4, 84, 84];
-        c.trunk = TrunkConfig::NatureCnn {
-            hidden: vec![256, 256, 256],
-        };
-        c
-    }
-
-    fn check(config: NetConfig, field: &str, value: &str) {
-        let e = config.check().unwrap_err();
-        assert_eq!((e.field.as_str(), e.value.as_str()), (field, value), "{e}");
-    }
-
-    #[test]
-    fn valid_configs_check_and_the_cnn_output_side_is_the_nature_dqn_one() {
-        for c in [
-            lunar(),
-            NetConfig::gaussian(28, vec![1.0; 4], vec![256, 256, 256]),
-            cnn(),
-        ] {
-            c.check().unwrap();
-        }
-        assert_eq!(cnn_out_side(84), Some(7));
-        assert_eq!(cnn_out_side(35), None);
-    }
-
-    #[test]
-    fn bad_fields_are_named_with_their_values() {
-        let mut c = lunar();
-        c.dropout = DropoutConfig::Mc { rate: 1.0 };
-        check(c, "dropout.rate", "1");
-        let mut c = lunar();
-        c.training.batch_size = 0;
-        check(c, "training.batch_size", "0");
-        let mut c = NetConfig::gaussian(28, vec![1.0; 4], vec![256]);
-        c.head = HeadConfig::Gaussian {
-            max_action: vec![1.0, f32::NAN],
-            loss: GaussianLoss::Mse,
-        };
-        check(c, "head.max_action", "[1.0, NaN]");
-        let mut c = cnn();
-        c.obs_shape = vec![4, 20, 84];
-        check(c, "obs_shape", "[4, 20, 84]");
-        check(NetConfig::categorical(8, 1, vec![16]), "head.classes", "1");
-        check(NetConfig::categorical(8, 4, vec![16, 0]), "trunk.hidden", "[16, 0]");
-    }
-
-    #[test]
-    fn errors_name_the_path_below_where_the_config_sits() {
-        let mut c = lunar();
-        c.training.epochs = 0;
-        let e = c.check_at(&FieldPath::root().field("learner")).unwrap_err();
-        assert_eq!(e.field, "learner.training.epochs");
-    }
-
-    #[test]
-    fn a_backend_left_out_of_the_build_names_its_feature() {
-        for (backend, feature, compiled) in [
-            (Backend::Flex, "flex", cfg!(feature = "flex")),
-            (Backend::NdArray, "ndarray", cfg!(feature = "ndarray")),
-        ] {
-            let mut c = lunar();
-            c.backend = backend;
-            match c.check() {
-                Ok(_) => assert!(compiled, "{feature}"),
-                Err(e) => {
-                    assert!(!compiled, "{e}");
-                    assert!(
-                        e.to_string()
-                            .contains(&format!("enable the il-nets cargo feature `{feature}`")),
-                        "{e}"
-                    );
-                }
-            }
-        }
-    }
-
-    #[test]
-    fn json_round_trip_and_unknown_fields() {
-        let c = NetConfig::gaussian(28, vec![1.0; 4], vec![256, 256, 256]);
-        let json = serde_json::to_string(&c).unwrap();
-        assert_eq!(serde_json::from_str::<NetConfig>(&json).unwrap(), c);
-        let minimal =
-            r#"{"obs_shape":[8],"trunk":{"kind":"mlp","hidden":[16]},"head":{"kind":"categorical","classes":4}}"#;
-        let c: NetConfig = serde_json::from_str(minimal).unwrap();
-        assert_eq!(c.dropout, DropoutConfig::Mc { rate: 0.05 });
-        assert_eq!(c.committee_passes, 32);
-        assert_eq!(c.training, TrainConfig::default());
-        let typo = minimal.replace("\"classes\"", "\"clases\"");
-        assert!(serde_json::from_str::<NetConfig>(&typo).is_err());
-        let typo = minimal.replace("\"obs_shape\"", "\"obs_shap\"");
-        assert!(serde_json::from_str::<NetConfig>(&typo).is_err());
-    }
-}
+#[path = "config_tests.rs"]
+mod tests;

@@ -6,6 +6,8 @@
 //! thing the runner accepts.
 
 mod figure;
+#[cfg(test)]
+mod fuzz_tests;
 mod run;
 
 pub use figure::{

@@ -51,7 +51,7 @@ impl RunConfig {
             })?;
             il_experiments::merge_method(&figure_path, &figure, path, value)?
         };
-        serde_json::from_value(value).with_context(|| format!("{}: invalid config", path.display()))
+        crate::files::from_value(value).with_context(|| format!("{}: invalid config", path.display()))
     }
 
     /// The same run, shrunk by a figure's quick settings.
@@ -139,6 +139,7 @@ fn build_selector(
 
 fn learner_fits_env(learner: &NetConfig, env: &dyn Env, at: &FieldPath) -> Result<(), ConfigError> {
     let obs_len = env.observation_space().flat_dim();
+    // The learner's own check has bounded the product.
     let learner_len: usize = learner.obs_shape.iter().product();
     if obs_len != learner_len {
         return Err(at.field("obs_shape").error(
