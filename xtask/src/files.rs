@@ -1,6 +1,6 @@
 //! File helpers every command shares: crash-safe atomic writes (a uniquely named temporary file,
 //! fsync, rename, fsync of the folder), appends, JSON reads whose errors name the file, and the
-//! test hook that makes the disk look full.
+//! test hooks that make the disk look full or the process die in the middle of a write.
 
 use std::fs::File;
 use std::io::Write;
@@ -10,31 +10,59 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use anyhow::Context;
 
-/// The environment variable of the full-disk test hook: with `QE_TEST_DISK_FULL_AFTER_BYTES=N`,
-/// this process's writes of results (atomic writes and appends) stop after N bytes in all and
-/// fail as on a full disk, leaving what a full disk leaves (the bytes that fitted). The tests
-/// use it to check that no kind of write loses what was written before it.
+/// The full-disk test hook: with `QE_TEST_DISK_FULL_AFTER_BYTES=N` in the environment, this
+/// process's writes of results (atomic writes and appends) stop after N bytes in all and fail as
+/// on a full disk, leaving what a full disk leaves (the bytes that fitted). The tests use it to
+/// check that no kind of write loses what was written before it.
 pub const DISK_FULL_AFTER_BYTES: &str = "QE_TEST_DISK_FULL_AFTER_BYTES";
 
-/// Bytes left before the hook's disk is full, if the hook is on; an error if its variable is not
-/// a byte count.
-fn disk_room() -> std::io::Result<Option<&'static AtomicU64>> {
-    static ROOM: OnceLock<Result<Option<AtomicU64>, String>> = OnceLock::new();
-    let room = ROOM.get_or_init(|| match std::env::var(DISK_FULL_AFTER_BYTES) {
-        Err(_) => Ok(None),
-        Ok(value) => value
-            .parse()
-            .map(|bytes| Some(AtomicU64::new(bytes)))
-            .map_err(|_| format!("{DISK_FULL_AFTER_BYTES}={value:?} is not a byte count")),
+/// The crash test hook: with `QE_TEST_CRASH_AFTER_BYTES=N`, the process writes N bytes in all
+/// and then exits with status [`CRASHED`] in the middle of the write that would go past them, as
+/// a kill at that byte would stop it (no destructor runs, nothing more is written, no error is
+/// reported; an exit rather than an abort, so that no core file is left). The crash tests use it
+/// to stop a run inside each kind of write.
+pub const CRASH_AFTER_BYTES: &str = "QE_TEST_CRASH_AFTER_BYTES";
+
+/// The exit status of a process stopped by the crash test hook.
+pub const CRASHED: i32 = 86;
+
+/// What the test hook does once its bytes are written.
+#[derive(Clone, Copy, Debug)]
+enum Fault {
+    DiskFull,
+    Crash,
+}
+
+/// The test hook, if one is set: the bytes left before it strikes, and what it does then; an
+/// error if its variable is not a byte count or both are set.
+fn hook() -> std::io::Result<Option<(&'static AtomicU64, Fault)>> {
+    static HOOK: OnceLock<Result<Option<(AtomicU64, Fault)>, String>> = OnceLock::new();
+    let hook = HOOK.get_or_init(|| {
+        let read = |name: &str, fault: Fault| {
+            std::env::var(name).ok().map(|value| {
+                value
+                    .parse()
+                    .map(|bytes| (AtomicU64::new(bytes), fault))
+                    .map_err(|_| format!("{name}={value:?} is not a byte count"))
+            })
+        };
+        match (
+            read(DISK_FULL_AFTER_BYTES, Fault::DiskFull),
+            read(CRASH_AFTER_BYTES, Fault::Crash),
+        ) {
+            (Some(_), Some(_)) => Err(format!("set {DISK_FULL_AFTER_BYTES} or {CRASH_AFTER_BYTES}, not both")),
+            (Some(h), None) | (None, Some(h)) => h.map(Some),
+            (None, None) => Ok(None),
+        }
     });
-    room.as_ref()
-        .map(Option::as_ref)
+    hook.as_ref()
+        .map(|h| h.as_ref().map(|(room, fault)| (room, *fault)))
         .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidInput, e.clone()))
 }
 
-/// `file.write_all(bytes)`, through the full-disk hook.
+/// `file.write_all(bytes)`, through the test hook.
 fn write_all(file: &mut File, bytes: &[u8]) -> std::io::Result<()> {
-    let Some(room) = disk_room()? else {
+    let Some((room, fault)) = hook()? else {
         return file.write_all(bytes);
     };
     let before = room
@@ -45,10 +73,15 @@ fn write_all(file: &mut File, bytes: &[u8]) -> std::io::Result<()> {
     let fits = before.min(bytes.len() as u64) as usize;
     file.write_all(&bytes[..fits])?;
     if fits < bytes.len() {
-        return Err(std::io::Error::new(
-            std::io::ErrorKind::StorageFull,
-            format!("no space left on device (the test hook {DISK_FULL_AFTER_BYTES})"),
-        ));
+        match fault {
+            Fault::DiskFull => {
+                return Err(std::io::Error::new(
+                    std::io::ErrorKind::StorageFull,
+                    format!("no space left on device (the test hook {DISK_FULL_AFTER_BYTES})"),
+                ));
+            }
+            Fault::Crash => std::process::exit(CRASHED),
+        }
     }
     Ok(())
 }

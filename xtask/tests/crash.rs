@@ -239,6 +239,53 @@ fn complete_records(dir: &Path) -> Vec<String> {
         .collect()
 }
 
+/// The bytes an uninterrupted run of `config` writes, found by bisection: the smallest disk it
+/// fits on (runs differ only in their wall times, a few bytes of the records).
+fn bytes_a_run_writes(config: &Path, dir: &Path) -> u64 {
+    let fits = |bytes: u64| {
+        let out = dir.join(format!("probe-{bytes}"));
+        let ok = run_on_a_disk_of(config, &out, bytes).status.success();
+        std::fs::remove_dir_all(&out).unwrap();
+        ok
+    };
+    let (mut small, mut large) = (0u64, 1u64 << 26);
+    assert!(fits(large), "the run fits on 64 MiB");
+    while large - small > 1 {
+        let mid = (small + large) / 2;
+        if fits(mid) { large = mid } else { small = mid }
+    }
+    assert!(large > 50_000, "the run writes checkpoints: {large} bytes");
+    large
+}
+
+/// Byte counts at which to stop a run of `whole`'s config that writes `total` bytes: inside its
+/// config, its first record, its first checkpoint (the learner, then `checkpoint.bin`, which holds
+/// the config and so has more than 200 bytes), the final learner and `done.json` (the last file
+/// written), and `random` more drawn from `draws`.
+fn stop_points(whole: &Path, total: u64, random: usize, draws: &mut Draws) -> Vec<u64> {
+    let size = |name: &str| std::fs::metadata(whole.join(name)).unwrap().len();
+    let (config, done, learner) = (size("config.json"), size("done.json"), size("learner.bin"));
+    let first_record = std::fs::read_to_string(whole.join("records.jsonl"))
+        .unwrap()
+        .lines()
+        .next()
+        .unwrap()
+        .len() as u64
+        + 1;
+    let first_checkpoint = config + first_record + learner;
+    let mut points = vec![
+        0,
+        config / 2,
+        config + first_record / 2,
+        config + first_record + learner / 2,
+        first_checkpoint + 200,
+        total - done / 2,
+        total - done - learner / 2,
+    ];
+    points.extend((0..random).map(|_| draws.below(total - done - learner)));
+    points
+}
+
 /// Runs the PointMass config into `out` with the disk full after `bytes` bytes.
 fn run_on_a_disk_of(config: &Path, out: &Path, bytes: u64) -> Output {
     let mut c = run_command(config, out);
@@ -255,48 +302,8 @@ fn a_full_disk_at_any_write_stops_the_run_with_one_line_naming_the_file_and_lose
     let o = output(run_command(&config, &whole));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 
-    // The bytes an uninterrupted run writes, found by bisection: the smallest disk it fits on.
-    let fits = |bytes: u64| {
-        let out = dir.join(format!("probe-{bytes}"));
-        let ok = run_on_a_disk_of(&config, &out, bytes).status.success();
-        std::fs::remove_dir_all(&out).unwrap();
-        ok
-    };
-    let (mut small, mut large) = (0u64, 1u64 << 26);
-    assert!(fits(large), "the run fits on 64 MiB");
-    while large - small > 1 {
-        let mid = (small + large) / 2;
-        if fits(mid) { large = mid } else { small = mid }
-    }
-    let total = large;
-    assert!(total > 50_000, "the run writes checkpoints: {total} bytes");
-
-    // Disks that fill at the first byte, inside the config, the records and checkpoints, the
-    // final learner and done.json (the last file written). Runs differ only in their wall
-    // times, a few bytes of the records: the sizes keep well away from `total`.
-    let size = |name: &str| std::fs::metadata(whole.join(name)).unwrap().len();
-    let (config_bytes, done, learner) = (size("config.json"), size("done.json"), size("learner.bin"));
-    let first_record = std::fs::read_to_string(whole.join("records.jsonl"))
-        .unwrap()
-        .lines()
-        .next()
-        .unwrap()
-        .len() as u64
-        + 1;
-    // The first iteration writes its record, then its checkpoint: the learner, then checkpoint.bin
-    // (which holds the config, so more than 200 bytes).
-    let first_checkpoint = config_bytes + first_record + learner;
-    let mut sizes: Vec<u64> = vec![
-        0,
-        config_bytes / 2,
-        config_bytes + first_record / 2,
-        config_bytes + first_record + learner / 2,
-        first_checkpoint + 200,
-        total - done / 2,
-        total - done - learner / 2,
-    ];
-    let mut draws = Draws(0x2545_F491_4F6C_DD1D);
-    sizes.extend((0..12).map(|_| draws.below(total - done - learner)));
+    let total = bytes_a_run_writes(&config, &dir);
+    let sizes = stop_points(&whole, total, 12, &mut Draws(0x2545_F491_4F6C_DD1D));
     for bytes in sizes {
         let out = dir.join(format!("full-at-{bytes}"));
         let o = run_on_a_disk_of(&config, &out, bytes);
@@ -327,6 +334,57 @@ fn a_full_disk_at_any_write_stops_the_run_with_one_line_naming_the_file_and_lose
             .filter(|n| n.contains(".tmp-"))
             .collect();
         assert!(left.is_empty(), "disk of {bytes} bytes: left behind {left:?}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn runs_stopped_inside_every_kind_of_write_and_rerun_write_what_an_uninterrupted_run_writes() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = temp_dir("inside-writes");
+    let config = point_mass_config(&dir);
+    let whole = dir.join("whole");
+    let o = output(run_command(&config, &whole));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let total = bytes_a_run_writes(&config, &dir);
+    let random = if std::env::var_os("QE_SLOW_TESTS").is_some() {
+        43
+    } else {
+        13
+    };
+    for bytes in stop_points(&whole, total, random, &mut Draws(0x5851_F42D_4C95_7F2D)) {
+        let out = dir.join(format!("stopped-at-{bytes}"));
+        let mut c = run_command(&config, &out);
+        c.env("QE_TEST_CRASH_AFTER_BYTES", bytes.to_string());
+        let o = output(c);
+        assert_eq!(
+            o.status.code(),
+            Some(86),
+            "stopped at byte {bytes}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(
+            complete_records(&whole).starts_with(&complete_records(&out)),
+            "stopped at byte {bytes}: the records written are the uninterrupted run's"
+        );
+        let o = output(run_command(&config, &out));
+        let e = String::from_utf8_lossy(&o.stderr).to_string();
+        assert!(o.status.success(), "stopped at byte {bytes}, rerun: {e}");
+        assert!(
+            !e.contains("unreadable"),
+            "stopped at byte {bytes}: a checkpoint was torn: {e}"
+        );
+        assert_eq!(
+            records(&out),
+            records(&whole),
+            "stopped at byte {bytes}, rerun: records"
+        );
+        let left: Vec<_> = std::fs::read_dir(&out)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .filter(|n| n.contains(".tmp-"))
+            .collect();
+        assert!(left.is_empty(), "stopped at byte {bytes}: left behind {left:?}");
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
