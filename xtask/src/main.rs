@@ -3,6 +3,7 @@
 //! ARCHITECTURE.md maps the other modules.
 
 mod bench_env;
+mod bench_memory;
 mod checkpoint;
 mod compare;
 mod curves;
@@ -39,6 +40,8 @@ enum Cmd {
     ExpertEval(expert_eval::Args),
     /// Measure single-thread environment throughput (steps and resets).
     BenchEnv(bench_env::Args),
+    /// Measure the memory a labelled set takes per 10,000 labels for each env.
+    BenchMemory(bench_memory::Args),
     /// Draw the built-in expert playing Invaders into an animated GIF or a PNG contact sheet.
     Render(render::Args),
     /// Run one experiment config for one seed into a folder (rerunning resumes it).
@@ -62,6 +65,7 @@ fn try_main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Cmd::ExpertEval(args) => expert_eval::run(args),
         Cmd::BenchEnv(args) => bench_env::run(args),
+        Cmd::BenchMemory(args) => bench_memory::run(args),
         Cmd::Render(args) => render::run(args),
         Cmd::Run(args) => runner::run_cli(args),
         Cmd::ReproduceFigures(args) => reproduce::run(args),

@@ -70,6 +70,7 @@ pub fn run(
         return dir.summary().map(Outcome::Finished);
     }
 
+    warn_if_labels_may_not_fit(run, seed, path)?;
     let parts = run.parts()?;
     let checkpoint_path = dir.checkpoint_path();
     let resume = match read_checkpoint(dir, &config_json) {
@@ -186,6 +187,28 @@ fn read_checkpoint(
     }
     let learner = NetLearner::load(dir.path().join(&header.learner_file))?;
     Ok(Some((learner, header.state, labelled)))
+}
+
+/// Prints a warning when the run's query budget, at the bytes one label of its env takes, would
+/// fill more than half of the machine's memory (`cargo xtask bench-memory` measures the sizes).
+fn warn_if_labels_may_not_fit(run: &CheckedRun, seed: u64, path: &std::path::Path) -> anyhow::Result<()> {
+    let (Some(max_labels), Some(memory)) = (run.params().max_queries, crate::bench_memory::machine_memory()) else {
+        return Ok(());
+    };
+    let mut env = run.task().env();
+    let obs = env
+        .reset(seed)
+        .with_context(|| format!("run {}: reset", path.display()))?
+        .obs;
+    let action = match env.action_space() {
+        il_core::Space::Discrete { .. } => il_core::Action::Discrete(0),
+        space => il_core::Action::Continuous(vec![0.0; space.flat_dim()]),
+    };
+    let bytes = crate::bench_memory::bytes_per_label(&obs, &action);
+    if let Some(warning) = crate::bench_memory::memory_warning(path, max_labels, bytes, memory) {
+        eprintln!("{warning}");
+    }
+    Ok(())
 }
 
 type Dagger = QeDagger<il_envs::BoxedEnv, il_envs::BoxedExpert, NetLearner, il_select::BoxedSelector>;

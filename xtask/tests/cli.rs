@@ -177,3 +177,42 @@ fn bad_input_fails_with_one_line_naming_the_problem() {
     assert!(!dir.join("run").exists(), "nothing is written for a bad config");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_run_whose_query_budget_would_not_fit_in_memory_warns_and_one_that_fits_does_not() {
+    let dir = temp_dir("memory");
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = |max_queries: u64| {
+        let path = dir.join(format!("point-mass-{max_queries}.json"));
+        let c = serde_json::json!({
+            "label": "memory", "env": "point-mass", "selector": {"name": "uniform"},
+            "loop": {"iterations": 2, "max_queries": max_queries, "eval_episodes": 1,
+                     "budget": {"kind": "constant", "per_iteration": 2}},
+            "learner": {"obs_shape": [4], "trunk": {"kind": "mlp", "hidden": [8]}, "head": {"kind": "categorical", "classes": 4}}
+        });
+        std::fs::write(&path, c.to_string()).unwrap();
+        path
+    };
+    let run = |max_queries: u64| {
+        let out = dir.join(format!("out-{max_queries}"));
+        let o = xtask(&[
+            "run",
+            "--seed",
+            "0",
+            "--config",
+            config(max_queries).to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        stderr(&o)
+    };
+    // 10^12 labels of about 170 bytes would fill any machine; 1000 fit on every one.
+    let e = run(1_000_000_000_000);
+    assert!(
+        e.contains("warning:") && e.contains("may label up to 1000000000000 states"),
+        "{e}"
+    );
+    assert!(!run(1000).contains("warning:"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

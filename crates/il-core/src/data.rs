@@ -104,6 +104,31 @@ impl LabelledSet {
         Self::default()
     }
 
+    /// The bytes of memory the set holds: its lists' capacity, each continuous action's values,
+    /// and the observations' heap blocks, a block that several observations share (a frame in
+    /// several stacks) counted once. Allocator overhead is not included.
+    pub fn heap_bytes(&self) -> usize {
+        use std::mem::size_of;
+        let mut total = self.obs.capacity() * size_of::<Observation>()
+            + self.actions.capacity() * size_of::<Action>()
+            + self.drivers.capacity() * size_of::<Driver>()
+            + self.iterations.capacity() * size_of::<usize>();
+        for a in &self.actions {
+            if let Action::Continuous(v) = a {
+                total += v.capacity() * size_of::<f32>();
+            }
+        }
+        let mut seen = std::collections::HashSet::new();
+        for o in &self.obs {
+            o.heap_blocks(|address, bytes| {
+                if seen.insert(address) {
+                    total += bytes;
+                }
+            });
+        }
+        total
+    }
+
     /// Adds a label gathered in `iteration` at a state where `driver` acted.
     pub fn push(&mut self, obs: Observation, action: Action, driver: Driver, iteration: usize) {
         self.obs.push(obs);
@@ -199,5 +224,36 @@ mod tests {
         set.truncate_to_iteration(2);
         assert_eq!(set.len(), 3);
         assert_eq!(set.iterations(), &[1, 1, 2]);
+    }
+
+    #[test]
+    fn heap_bytes_count_each_shared_frame_once() {
+        use std::sync::Arc;
+        // Stacks of 4 frames of 84 x 84 bytes, sliding by one frame per state, as Invaders makes.
+        let frames: Vec<Arc<[u8]>> = (0..103).map(|i| Arc::from(vec![i as u8; 84 * 84])).collect();
+        let mut set = LabelledSet::new();
+        for t in 0..100 {
+            let obs = Observation::stacked_frames(frames[t..t + 4].to_vec(), 84, 84).unwrap();
+            set.push(obs, Action::Discrete(1), Driver::Learner, 0);
+        }
+        let bytes = set.heap_bytes();
+        // 103 distinct frames, not 400 (2.8 MB); each state adds its list of 4 frame pointers, a
+        // shape and its slots in the set's lists (about 250 bytes with the lists' spare room).
+        let frame_bytes = 103 * (84 * 84 + 16);
+        assert!(bytes >= frame_bytes, "{bytes}");
+        assert!(
+            bytes < frame_bytes + 100 * 300,
+            "{bytes} counts shared frames more than once"
+        );
+
+        let mut vectors = LabelledSet::new();
+        vectors.push(
+            Observation::vector(vec![0.0; 28]),
+            Action::Continuous(vec![0.0; 4]),
+            Driver::Expert,
+            0,
+        );
+        // 28 f32 values and their counts, a one-dimension shape, 4 action values and the lists.
+        assert!(vectors.heap_bytes() >= 28 * 4 + 16 + 8 + 16 + 4 * 4);
     }
 }

@@ -123,6 +123,29 @@ impl Observation {
         out
     }
 
+    /// Calls `block(address, bytes)` for each heap block this observation points to: its shape,
+    /// its values (or its list of frames and each frame), each with its reference counts. A
+    /// block shared by several observations is reported by each; [`LabelledSet::heap_bytes`]
+    /// counts it once.
+    ///
+    /// [`LabelledSet::heap_bytes`]: crate::LabelledSet::heap_bytes
+    pub(crate) fn heap_blocks(&self, mut block: impl FnMut(usize, usize)) {
+        const COUNTS: usize = 2 * std::mem::size_of::<usize>();
+        block(
+            self.shape.as_ptr() as usize,
+            std::mem::size_of_val(&*self.shape) + COUNTS,
+        );
+        match &self.storage {
+            Storage::F32(v) => block(v.as_ptr() as usize, std::mem::size_of_val(&**v) + COUNTS),
+            Storage::Frames(frames) => {
+                block(frames.as_ptr() as usize, std::mem::size_of_val(&**frames) + COUNTS);
+                for f in frames.iter() {
+                    block(f.as_ptr() as usize, f.len() + COUNTS);
+                }
+            }
+        }
+    }
+
     /// Fails with the index and value of the first value that is NaN or infinite.
     pub fn check_finite(&self) -> Result<(), SpaceError> {
         match &self.storage {

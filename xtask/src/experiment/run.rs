@@ -208,6 +208,11 @@ impl CheckedRun {
         &self.params
     }
 
+    /// The env and its built-in expert.
+    pub fn task(&self) -> &'static Task {
+        self.task
+    }
+
     /// Builds the env, expert and selector of one run, with the code that checked them.
     pub fn parts(&self) -> anyhow::Result<Parts> {
         let selector = build_selector(
