@@ -167,6 +167,21 @@ fn run_records(out: &Path) -> Vec<(String, Vec<String>)> {
     all
 }
 
+/// The report, without what depends on how long things took: the lines that state wall or
+/// compute times, and the wall-time column of the endings table.
+fn report_without_times(out: &Path) -> String {
+    std::fs::read_to_string(out.join("REPRODUCTION.md"))
+        .unwrap()
+        .lines()
+        .filter(|l| !l.contains("wall time") && !l.contains("compute time"))
+        .map(|l| match l.strip_suffix(" s |").and_then(|r| r.rsplit_once("| ")) {
+            Some((rest, seconds)) if seconds.chars().all(|c| c.is_ascii_digit()) => format!("{rest}|"),
+            _ => l.to_string(),
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
 /// Fails naming the first method and line where two results differ (not the whole records).
 fn assert_same_runs(got: &[(String, Vec<String>)], want: &[(String, Vec<String>)]) {
     let names = |r: &[(String, Vec<String>)]| r.iter().map(|(m, _)| m.clone()).collect::<Vec<_>>();
@@ -217,6 +232,15 @@ fn shards_run_at_once_on_one_folder_some_killed_write_what_one_process_writes() 
     assert!(o.status.success(), "{e}");
     assert!(e.contains("6 finished already, 0 to do"), "{e}");
     assert_same_runs(&run_records(&shared), &run_records(&single));
+    assert_eq!(
+        report_without_times(&shared),
+        report_without_times(&single),
+        "the merged report is the single process's, times aside"
+    );
+    for panel in ["reward", "reward-zoom"] {
+        let svg = |out: &Path| std::fs::read(out.join(format!("figures/lunar-lander-{panel}.svg"))).unwrap();
+        assert!(svg(&shared) == svg(&single), "the {panel} figure differs");
+    }
     assert_eq!(
         std::fs::read_to_string(shared.join("expert/lunar-lander.json")).unwrap(),
         std::fs::read_to_string(single.join("expert/lunar-lander.json")).unwrap()

@@ -177,7 +177,7 @@ impl ExternalExpert {
                 if t.len() == STDERR_LINES {
                     t.pop_front();
                 }
-                t.push_back(line);
+                t.push_back(quote(&line));
             }
         });
         Ok(ExternalExpert {
@@ -514,6 +514,24 @@ mod tests {
         assert!(err.contains(r#"wrote `  "action": 2`"#), "{err}");
         let err = ask(&mut expert, vec![3.0]).unwrap_err().to_string();
         assert!(err.contains("is no longer running"), "{err}");
+    }
+
+    #[test]
+    fn an_expert_that_floods_stderr_still_answers_and_errors_quote_a_bounded_tail() {
+        // 2 MB of stderr per query, in lines of 100 and in one line without end; the pipe must
+        // be drained (or the program blocks) and the error must not carry megabytes.
+        let script = "for i in 1 2; do read a; head -c 2000000 /dev/zero | tr '\\0' x | fold -w 100 >&2; \
+                      echo '{\"action\": 1}'; done; head -c 1000000 /dev/zero | tr '\\0' y >&2; exit 3";
+        let mut expert = ExternalExpert::spawn(script, fast()).unwrap();
+        assert_eq!(ask(&mut expert, vec![1.0]).unwrap(), Action::Discrete(1));
+        assert_eq!(ask(&mut expert, vec![2.0]).unwrap(), Action::Discrete(1));
+        let err = ask(&mut expert, vec![3.0]).unwrap_err().to_string();
+        assert!(
+            err.contains("exited without answering") && err.contains("stderr: "),
+            "{err}"
+        );
+        assert!(err.len() < 3_000, "the error quotes {} bytes", err.len());
+        assert!(err.contains("yyy..."), "the last stderr line, cut short: {err}");
     }
 
     #[test]
