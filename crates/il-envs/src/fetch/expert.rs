@@ -175,39 +175,41 @@ mod tests {
         (wins as f64 / n as f64, steps as f64 / n as f64, failed)
     }
 
+    fn slow() -> bool {
+        std::env::var("QE_SLOW_TESTS").is_ok_and(|v| v == "1")
+    }
+
     fn seeds() -> std::ops::Range<u64> {
-        if std::env::var("QE_SLOW_TESTS").is_ok_and(|v| v == "1") {
-            0..500
-        } else {
-            0..30
-        }
+        if slow() { 0..500 } else { 0..30 }
+    }
+
+    /// Asserts the expert's successes on [`seeds`] against what was measured (2026-12-15: Reach
+    /// and PickAndPlace 500 of seeds 0..500, Push 497, failing seeds 248, 382 and 490; all 30 of
+    /// seeds 0..30). Over 500 seeds, 4 more failures than measured are allowed, which still
+    /// fails the solver setting the README rejects (Push at 96.6%, 17 failures); the 30 fast
+    /// seeds allow one failure, a smoke test that cannot tell 99% from 96.6%.
+    fn assert_successes(task: FetchTask, failures_in_500: usize) {
+        let (rate, len, failed) = success_rate(task, seeds());
+        let allowed = if slow() { failures_in_500 + 4 } else { 1 };
+        assert!(
+            failed.len() <= allowed,
+            "{task:?}: success {rate}, mean length {len}, failed seeds {failed:?} (at most {allowed} may fail)"
+        );
     }
 
     #[test]
     fn the_reach_expert_succeeds() {
-        let (rate, len, failed) = success_rate(FetchTask::Reach, seeds());
-        assert!(
-            rate >= 0.95,
-            "success {rate}, mean length {len}, failed seeds {failed:?}"
-        );
+        assert_successes(FetchTask::Reach, 0);
     }
 
     #[test]
     fn the_push_expert_succeeds() {
-        let (rate, len, failed) = success_rate(FetchTask::Push, seeds());
-        assert!(
-            rate >= 0.9,
-            "success {rate}, mean length {len}, failed seeds {failed:?}"
-        );
+        assert_successes(FetchTask::Push, 3);
     }
 
     #[test]
     fn the_pick_and_place_expert_succeeds() {
-        let (rate, len, failed) = success_rate(FetchTask::PickAndPlace, seeds());
-        assert!(
-            rate >= 0.9,
-            "success {rate}, mean length {len}, failed seeds {failed:?}"
-        );
+        assert_successes(FetchTask::PickAndPlace, 0);
     }
 
     #[test]

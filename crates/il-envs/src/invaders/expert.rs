@@ -320,9 +320,10 @@ mod tests {
         let (expert, expert_len) = mean_score(true, 24, 2000);
         let (random, random_len) = mean_score(false, 24, 2000);
         println!("expert {expert:.1} ({expert_len:.0} steps), random {random:.1} ({random_len:.0} steps)");
+        // Measured 2026-12-15: expert 6719.8, random 136.2 (49x).
         assert!(
-            expert > 5.0 * random && expert > random + 1000.0,
-            "expert {expert} vs random {random}"
+            expert > 30.0 * random && expert > random + 4000.0,
+            "expert {expert} vs random {random} (measured 6719.8 vs 136.2)"
         );
         assert!(expert_len > random_len);
     }
@@ -338,6 +339,10 @@ mod tests {
         println!(
             "30 full episodes: expert {expert:.1} ({expert_len:.1} steps), random {random:.1} ({random_len:.1} steps)"
         );
-        assert!(expert > 10.0 * random, "expert {expert} vs random {random}");
+        // Measured 2026-12-15 on seeds 1000..1030: expert 13,549.7, random 148.7 (91x).
+        assert!(
+            expert > 50.0 * random,
+            "expert {expert} vs random {random} (measured 13,549.7 vs 148.7)"
+        );
     }
 }

@@ -192,6 +192,9 @@ mod tests {
         let mut env = LunarLander::continuous();
         assert_eq!(env.action_space().flat_dim(), 2);
         let mean = mean_return(&mut env, LunarLanderHeuristic::Continuous, 0..20);
-        assert!(mean > 150.0, "mean return {mean} over seeds 0..20");
+        // Measured 269.2 over these seeds (2026-12-15). 250 leaves room for small changes in
+        // the physics and fails a heuristic that crashes one landing in ten (a crash scores
+        // about -100 instead of about +270, which lowers the mean by about 37).
+        assert!(mean > 250.0, "mean return {mean} over seeds 0..20 (measured 269.2)");
     }
 }
