@@ -1,5 +1,6 @@
-//! The CNN learner path on real pixels: the `invaders` net preset fits expert labels of stacked
-//! u8 frames from the Invaders env.
+//! The CNN learner path on real pixels: the Invaders figure's CNN learner fits expert labels of
+//! stacked u8 frames from the Invaders env, well above always answering the most common label
+//! (measured 2026-12-15: accuracy 1.0 on 48 states, the most common label 0.46).
 
 use il_core::rand::SeedableRng;
 use il_core::{Action, Driver, Env, Expert, LabelledSet, Observation, Policy, Query, SeededRng};
@@ -62,6 +63,15 @@ fn the_invaders_cnn_fits_expert_labels_of_stacked_frames() {
         last = learner.train(&set, &mut rng).unwrap().loss.unwrap();
     }
     let after = accuracy(&mut learner, &data);
+    // The baseline a learner that ignores the pixels reaches: always the most common label.
+    let mut counts = std::collections::BTreeMap::new();
+    for (_, a) in &data {
+        *counts.entry(format!("{a:?}")).or_insert(0usize) += 1;
+    }
+    let majority = *counts.values().max().unwrap() as f64 / data.len() as f64;
     assert!(last < 0.5 * first, "loss {first} -> {last}");
-    assert!(after > before && after >= 0.8, "training accuracy {before} -> {after}");
+    assert!(
+        after > before && after >= 0.8 && after >= majority + 0.2,
+        "training accuracy {before} -> {after}; always the most common label: {majority} ({counts:?})"
+    );
 }
