@@ -329,11 +329,9 @@ mod tests {
     }
 
     #[test]
+    #[ignore = "slow: 30 uncapped episodes each; CI's slow step runs it with --include-ignored"]
     fn full_length_expert_and_random_scores() {
-        // QE_SLOW_TESTS=1: 30 uncapped episodes of each (seeds 1000..1030), the README's figures.
-        if std::env::var("QE_SLOW_TESTS").as_deref() != Ok("1") {
-            return;
-        }
+        // 30 uncapped episodes of each (seeds 1000..1030), the README's figures.
         let (expert, expert_len) = mean_score(true, 30, MAX_STEPS);
         let (random, random_len) = mean_score(false, 30, MAX_STEPS);
         println!(
