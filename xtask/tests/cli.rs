@@ -216,3 +216,90 @@ fn a_run_whose_query_budget_would_not_fit_in_memory_warns_and_one_that_fits_does
     assert!(!run(1000).contains("warning:"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+fn json_line(o: &Output) -> serde_json::Value {
+    assert!(o.status.success(), "{}", stderr(o));
+    serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&o.stdout)))
+}
+
+#[test]
+fn the_commands_that_look_and_measure_print_numbers_that_agree_with_each_other() {
+    // expert-eval: one label per step, and the summary is the per-episode values' summary.
+    let eval = || {
+        let args = [
+            "expert-eval",
+            "--env",
+            "lunar-lander",
+            "--episodes",
+            "5",
+            "--seed",
+            "0",
+            "--json",
+        ];
+        json_line(&xtask(&args))
+    };
+    let e = eval();
+    let numbers = |k: &str| -> Vec<f64> { e[k].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect() };
+    let (returns, lengths) = (numbers("returns"), numbers("lengths"));
+    assert_eq!(returns.len(), 5);
+    assert_eq!(e["queries"].as_f64().unwrap(), lengths.iter().sum::<f64>());
+    assert!((e["mean_return"].as_f64().unwrap() - returns.iter().sum::<f64>() / 5.0).abs() < 1e-9);
+    let won = e["successes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|s| s.as_bool().unwrap())
+        .count();
+    assert_eq!(e["success_rate"].as_f64().unwrap(), won as f64 / 5.0);
+    let again = eval();
+    assert_eq!(again["returns"], e["returns"], "the same seeds give the same episodes");
+
+    // bench-env and bench-memory count what they were asked to.
+    let b = json_line(&xtask(&[
+        "bench-env",
+        "--env",
+        "point-mass",
+        "--steps",
+        "2000",
+        "--json",
+    ]));
+    assert_eq!(b["steps"], 2000);
+    assert!(b["steps_per_second"].as_f64().unwrap() > 0.0);
+    let m = json_line(&xtask(&[
+        "bench-memory",
+        "--env",
+        "point-mass",
+        "--labels",
+        "500",
+        "--json",
+    ]));
+    assert_eq!(m["labels"], 500);
+    assert!(
+        m["counted_bytes"].as_f64().unwrap() > 500.0 * 4.0 * 4.0,
+        "500 states of 4 f32 values at least"
+    );
+
+    // render writes the image format its extension names.
+    let dir = temp_dir("render");
+    std::fs::create_dir_all(&dir).unwrap();
+    for (name, magic) in [("play.gif", &b"GIF89a"[..]), ("sheet.png", &b"\x89PNG"[..])] {
+        let path = dir.join(name);
+        let o = xtask(&[
+            "render",
+            "--seed",
+            "3",
+            "--frames",
+            "40",
+            "--out",
+            path.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(std::fs::read(&path).unwrap().starts_with(magic), "{name}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+
+    // Bad numbers are one-line errors.
+    let o = xtask(&["bench-env", "--env", "point-mass", "--steps", "0"]);
+    assert!(!o.status.success());
+    assert_eq!(stderr(&o).trim().lines().count(), 1, "{}", stderr(&o));
+}
