@@ -72,9 +72,15 @@ fn categorical_fits_a_nonlinear_problem() {
     let stats = stats.unwrap();
     assert_eq!(stats.steps, 10 * 600usize.div_ceil(32));
     let after = accuracy(&mut learner, &test);
+    // Always answering the most common class (the outer band, about half the square) scores:
+    let majority = (0..3)
+        .map(|c| test.iter().filter(|(_, a)| *a == Action::Discrete(c)).count())
+        .max()
+        .unwrap() as f64
+        / test.len() as f64;
     assert!(
-        after > 0.9,
-        "held-out accuracy {after:.3} (before training {before:.3})"
+        after > 0.9 && after > majority + 0.3,
+        "held-out accuracy {after:.3} (before training {before:.3}, the most common class {majority:.3})"
     );
     assert!(stats.loss.unwrap() < 0.4, "final loss {:?}", stats.loss);
 }
@@ -117,14 +123,16 @@ fn heteroscedastic_head_finds_where_the_noise_is() {
     };
     let quiet = mean_var(&probe(-0.9, -0.2));
     let noisy = mean_var(&probe(0.2, 0.9));
-    // The true variances are 4e-4 and 0.09.
+    // The true variances are 4e-4 and 0.09; measured 2026-12-15: 0.0008 and 0.106. The loss's
+    // optimum is exp(log_var) = error^2, so a loss off by a factor 2 in either term would put
+    // the noisy region's variance at 0.045 or 0.18, outside the band of 1.5x either way.
     assert!(
         noisy > 10.0 * quiet,
         "predicted variance {noisy:.4} where noisy, {quiet:.5} where quiet"
     );
     assert!(
-        noisy > 0.02 && noisy < 0.3,
-        "noisy-region variance {noisy:.4}, true 0.09"
+        noisy > 0.06 && noisy < 0.135,
+        "noisy-region variance {noisy:.4}, true 0.09 (measured 0.106)"
     );
 }
 
