@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use anyhow::{Context, bail};
-use il_core::{Action, Driver, Expert, LabelledSet, Observation, Query};
+use il_core::{Action, Driver, EpisodeLimits, LabelledSet, LoopError, Observation, run_episode};
 
 /// Arguments of `bench-memory`.
 #[derive(Debug, clap::Args)]
@@ -24,34 +24,29 @@ pub struct Args {
 }
 
 /// A labelled set of `labels` states of `env`, its built-in expert driving every episode (seeds
-/// `seed`, `seed + 1`, ...) and labelling every state, as DAgger's expert-driven steps do.
+/// `seed`, `seed + 1`, ...) and labelling every state, as DAgger's expert-driven steps do; the
+/// last episode is cut where the set is full.
 fn labelled_set_of(env: &str, labels: usize, seed: u64) -> anyhow::Result<LabelledSet> {
     let task = il_envs::task(env)?;
     let (mut env_, mut expert) = (task.env(), task.expert());
     let mut set = LabelledSet::new();
-    let mut seed = seed;
-    let reset = env_
-        .reset(seed)
-        .with_context(|| format!("{env}: reset with seed {seed}"))?;
-    let (mut obs, mut expert_obs) = (reset.obs, reset.expert_obs);
-    while set.len() < labels {
-        let action = expert.label(Query {
-            obs: &obs,
-            expert_obs: &expert_obs,
-        })?;
-        set.push(obs.clone(), action.clone(), Driver::Expert, 0);
-        let step = env_
-            .step(&action)
-            .with_context(|| format!("{env}: step of episode {seed}"))?;
-        if step.done() {
-            seed += 1;
-            let reset = env_
-                .reset(seed)
-                .with_context(|| format!("{env}: reset with seed {seed}"))?;
-            (obs, expert_obs) = (reset.obs, reset.expert_obs);
-        } else {
-            (obs, expert_obs) = (step.obs, step.expert_obs);
+    for seed in seed.. {
+        if set.len() == labels {
+            break;
         }
+        let limits = EpisodeLimits {
+            success_hold: None,
+            max_steps: Some(labels - set.len()),
+        };
+        let context = format!("{env}, episode with seed {seed}");
+        run_episode(env_.as_mut(), seed, limits, &context, |view| {
+            let action = expert.label(view.query()).map_err(|source| LoopError::Expert {
+                context: format!("{context}, step {}", view.step),
+                source,
+            })?;
+            set.push(view.obs.clone(), action.clone(), Driver::Expert, 0);
+            Ok(action)
+        })?;
     }
     Ok(set)
 }
