@@ -263,9 +263,37 @@ fn complete_records(dir: &Path) -> Vec<String> {
         .collect()
 }
 
-/// The bytes an uninterrupted run of `config` writes, found by bisection: the smallest disk it
-/// fits on (runs differ only in their wall times, a few bytes of the records).
+/// After a run into `out` was stopped (`what` says how): the records it left are a prefix of the
+/// uninterrupted run `whole`'s, and a rerun finishes with the same records, no torn checkpoint
+/// reported and no temporary file left.
+fn rerun_finishes_what_was_stopped(config: &Path, out: &Path, whole: &Path, what: &str) {
+    assert!(
+        complete_records(whole).starts_with(&complete_records(out)),
+        "{what}: the records written are the uninterrupted run's"
+    );
+    let o = output(run_command(config, out));
+    let e = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "{what}, rerun: {e}");
+    assert!(!e.contains("unreadable"), "{what}: a checkpoint was torn: {e}");
+    assert_eq!(records(out), records(whole), "{what}, rerun: records");
+    let left: Vec<_> = std::fs::read_dir(out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|n| n.contains(".tmp-"))
+        .collect();
+    assert!(left.is_empty(), "{what}: left behind {left:?}");
+}
+
+/// The bytes an uninterrupted run of the PointMass config (`config`, written by
+/// [`point_mass_config`]) writes, found by bisection: the smallest disk it fits on (runs differ
+/// only in their wall times, a few bytes of the records). Found once per test binary: every
+/// test that asks writes the same config.
 fn bytes_a_run_writes(config: &Path, dir: &Path) -> u64 {
+    static TOTAL: std::sync::OnceLock<u64> = std::sync::OnceLock::new();
+    *TOTAL.get_or_init(|| bisect_bytes_written(config, dir))
+}
+
+fn bisect_bytes_written(config: &Path, dir: &Path) -> u64 {
     let fits = |bytes: u64| {
         let out = dir.join(format!("probe-{bytes}"));
         let ok = run_on_a_disk_of(config, &out, bytes).status.success();
@@ -340,24 +368,7 @@ fn a_full_disk_at_any_write_stops_the_run_with_one_line_naming_the_file_and_lose
                 && e.contains("no space left on device"),
             "disk of {bytes} bytes: the error names the file and the cause: {e}"
         );
-        assert!(
-            complete_records(&whole).starts_with(&complete_records(&out)),
-            "disk of {bytes} bytes: the records written are the uninterrupted run's"
-        );
-        let o = output(run_command(&config, &out));
-        let e = String::from_utf8_lossy(&o.stderr).to_string();
-        assert!(o.status.success(), "disk of {bytes} bytes, rerun: {e}");
-        assert!(
-            !e.contains("unreadable"),
-            "disk of {bytes} bytes: a checkpoint was torn: {e}"
-        );
-        assert_eq!(records(&out), records(&whole), "disk of {bytes} bytes, rerun: records");
-        let left: Vec<_> = std::fs::read_dir(&out)
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
-            .filter(|n| n.contains(".tmp-"))
-            .collect();
-        assert!(left.is_empty(), "disk of {bytes} bytes: left behind {left:?}");
+        rerun_finishes_what_was_stopped(&config, &out, &whole, &format!("disk of {bytes} bytes"));
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -387,28 +398,7 @@ fn runs_stopped_inside_every_kind_of_write_and_rerun_write_what_an_uninterrupted
             "stopped at byte {bytes}: {}",
             String::from_utf8_lossy(&o.stderr)
         );
-        assert!(
-            complete_records(&whole).starts_with(&complete_records(&out)),
-            "stopped at byte {bytes}: the records written are the uninterrupted run's"
-        );
-        let o = output(run_command(&config, &out));
-        let e = String::from_utf8_lossy(&o.stderr).to_string();
-        assert!(o.status.success(), "stopped at byte {bytes}, rerun: {e}");
-        assert!(
-            !e.contains("unreadable"),
-            "stopped at byte {bytes}: a checkpoint was torn: {e}"
-        );
-        assert_eq!(
-            records(&out),
-            records(&whole),
-            "stopped at byte {bytes}, rerun: records"
-        );
-        let left: Vec<_> = std::fs::read_dir(&out)
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
-            .filter(|n| n.contains(".tmp-"))
-            .collect();
-        assert!(left.is_empty(), "stopped at byte {bytes}: left behind {left:?}");
+        rerun_finishes_what_was_stopped(&config, &out, &whole, &format!("stopped at byte {bytes}"));
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
