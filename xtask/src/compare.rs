@@ -60,7 +60,7 @@ pub fn reach(runs: &MethodRuns, metric: Metric, level: f64) -> Reach {
         .iter()
         .map(|r| series(r, metric, XAxis::Queries, 1))
         .collect();
-    let mean_curve = band(&seeds, 400, None).and_then(|b| {
+    let mean_curve = band(&seeds, 400, None, metric.range()).and_then(|b| {
         let pts: Vec<(f64, f64)> = b.x.iter().copied().zip(b.mean.iter().copied()).collect();
         first_reaching(&pts, level)
     });

@@ -52,16 +52,13 @@ pub struct Band {
     pub seeds: usize,
 }
 
-/// The 0.975 quantile of Student's t with `df` degrees of freedom (two-sided 95%).
+/// The 0.975 quantile of Student's t with `df` degrees of freedom (two-sided 95%), exact (statrs'
+/// inverse CDF); NaN for 0.
 pub fn t975(df: usize) -> f64 {
-    const TABLE: [f64; 30] = [
-        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
-        2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
-    ];
-    match df {
-        0 => f64::NAN,
-        1..=30 => TABLE[df - 1],
-        _ => 1.96,
+    use statrs::distribution::{ContinuousCDF, StudentsT};
+    match StudentsT::new(0.0, 1.0, df as f64) {
+        Ok(t) if df > 0 => t.inverse_cdf(0.975),
+        _ => f64::NAN,
     }
 }
 
@@ -76,8 +73,14 @@ pub fn mean_ci(values: &[f64]) -> (f64, f64) {
     (mean, t975(n - 1) * (var / n as f64).sqrt())
 }
 
-/// Averages the seeds' curves over the x range they all cover (up to `x_max`), on `points` grid points.
-pub fn band(seeds: &[Series], points: usize, x_max: Option<f64>) -> Option<Band> {
+/// No bound on a metric's values.
+#[cfg(test)]
+pub const UNBOUNDED: (f64, f64) = (f64::NEG_INFINITY, f64::INFINITY);
+
+/// Averages the seeds' curves over the x range they all cover (up to `x_max`), on `points` grid
+/// points, the band clipped to `range` (a rate's `[0, 1]`: a mean of values in a range lies in it,
+/// and so does the truth the band brackets).
+pub fn band(seeds: &[Series], points: usize, x_max: Option<f64>, range: (f64, f64)) -> Option<Band> {
     let seeds: Vec<&Series> = seeds.iter().filter(|s| !s.is_empty()).collect();
     if seeds.is_empty() {
         return None;
@@ -117,8 +120,8 @@ pub fn band(seeds: &[Series], points: usize, x_max: Option<f64>) -> Option<Band>
         let (m, h) = mean_ci(&values);
         b.x.push(xi);
         b.mean.push(m);
-        b.low.push(m - h);
-        b.high.push(m + h);
+        b.low.push((m - h).clamp(range.0, range.1));
+        b.high.push((m + h).clamp(range.0, range.1));
     }
     Some(b)
 }
@@ -157,7 +160,7 @@ mod tests {
     #[test]
     fn the_band_of_identical_seeds_has_no_width_and_follows_the_steps() {
         let s: Series = vec![(1.0, 0.0), (3.0, 1.0), (5.0, 2.0)];
-        let b = band(&[s.clone(), s], 5, None).unwrap();
+        let b = band(&[s.clone(), s], 5, None, UNBOUNDED).unwrap();
         assert_eq!(b.x.first(), Some(&1.0));
         assert_eq!(b.x.last(), Some(&5.0));
         for i in 0..b.x.len() {
@@ -177,7 +180,7 @@ mod tests {
     fn the_band_covers_only_the_range_every_seed_reaches() {
         let a: Series = vec![(0.0, 1.0), (10.0, 3.0)];
         let b: Series = vec![(2.0, 5.0), (6.0, 7.0)];
-        let band = band(&[a, b], 3, None).unwrap();
+        let band = band(&[a, b], 3, None, UNBOUNDED).unwrap();
         assert_eq!(band.x.first(), Some(&2.0));
         assert_eq!(band.x.last(), Some(&6.0));
         assert_eq!(band.mean[0], 3.0);
@@ -185,11 +188,33 @@ mod tests {
     }
 
     #[test]
-    fn the_confidence_interval_uses_student_t() {
+    fn the_confidence_interval_uses_exact_student_t_quantiles() {
         let (m, h) = mean_ci(&[1.0, 2.0, 3.0]);
         assert_eq!(m, 2.0);
-        assert!((h - 4.303 * (1.0f64 / 3.0).sqrt()).abs() < 1e-12);
+        // t_{0.975, 2} = 4.302653 (tables give 4.303).
+        assert!((h - 4.302_653 * (1.0f64 / 3.0).sqrt()).abs() < 1e-5, "{h}");
         assert_eq!(mean_ci(&[4.0]), (4.0, 0.0));
+        // Beyond any table's rows: t_31 = 2.0395, t_60 = 2.0003, and towards the normal's 1.95996.
+        for (df, want) in [(4, 2.776_445), (31, 2.039_513), (60, 2.000_298), (100_000, 1.959_988)] {
+            assert!((t975(df) - want).abs() < 1e-5, "t975({df}) = {}", t975(df));
+        }
+        assert!(t975(0).is_nan());
+    }
+
+    #[test]
+    fn bands_of_a_rate_stay_within_zero_and_one() {
+        let a: Series = vec![(1.0, 1.0)];
+        let b: Series = vec![(1.0, 0.8)];
+        let clipped = band(&[a.clone(), b.clone()], 2, None, (0.0, 1.0)).unwrap();
+        let free = band(&[a, b], 2, None, UNBOUNDED).unwrap();
+        assert!(
+            free.high[0] > 1.0,
+            "an unclipped t band over 2 seeds runs past 1: {}",
+            free.high[0]
+        );
+        assert_eq!(clipped.high[0], 1.0);
+        assert_eq!(clipped.low[0], free.low[0].max(0.0));
+        assert_eq!(clipped.mean, free.mean);
     }
 
     #[test]

@@ -7,6 +7,7 @@ mod bench_memory;
 mod checkpoint;
 mod compare;
 mod curves;
+mod deviations;
 mod experiment;
 mod expert_eval;
 mod experts;

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::bail;
 
-use crate::experiment::{CheckedFigure, Figure, experiments_dir, figure_ids};
+use crate::experiment::{CheckedFigure, Figure, ProtocolName, experiments_dir, figure_ids};
 use crate::results::Results;
 
 /// The figures, seeds and settings of `reproduce-figures`.
@@ -15,19 +15,26 @@ pub struct PlanArgs {
     /// invaders, invaders-pixels. Default: every figure of `data/experiments/` but invaders-pixels.
     #[arg(long = "figure", value_name = "ID")]
     pub figures: Vec<String>,
-    /// Seeds per method (default: each figure's `seeds`, or its `quick.seeds` with --quick).
+    /// Seeds per method (default: the protocol's `seeds` of each figure).
     #[arg(long)]
     pub seeds: Option<usize>,
-    /// Shrink every figure (fewer queries, seeds, evaluation episodes): a smoke test, marked as such.
-    #[arg(long)]
+    /// The protocol: `thesis` (the original's training and evaluation, the thesis's budgets, 5
+    /// seeds), `budget` (the same rules, fewer queries and seeds) or `quick` (a smoke test).
+    #[arg(long, value_enum, default_value_t = ProtocolName::Thesis)]
+    pub protocol: ProtocolName,
+    /// Short for `--protocol quick`.
+    #[arg(long, conflicts_with = "protocol")]
     pub quick: bool,
-    /// Results folder (default: `results/reproduction`, or `results/quick` with --quick).
+    /// Results folder (default: `results/<protocol>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Train every update for all its epochs, as the original code (slow); results go to their
-    /// own folder unless --out is given.
-    #[arg(long)]
-    pub original_training: bool,
+}
+
+impl PlanArgs {
+    /// The protocol asked for.
+    pub fn protocol(&self) -> ProtocolName {
+        if self.quick { ProtocolName::Quick } else { self.protocol }
+    }
 }
 
 /// The chosen figures, checked with the run settings applied, and where their results live.
@@ -38,10 +45,8 @@ pub struct Plan {
     pub seeds: Vec<usize>,
     /// The results folder.
     pub results: Results,
-    /// Whether this is a `--quick` run.
-    pub quick: bool,
-    /// Whether the runs use the original full-epoch training.
-    pub original_training: bool,
+    /// The protocol.
+    pub protocol: ProtocolName,
 }
 
 impl Plan {
@@ -66,42 +71,32 @@ impl Plan {
         if args.seeds == Some(0) {
             bail!("--seeds 0: must be at least 1");
         }
+        let protocol = args.protocol();
         let mut figures = Vec::new();
         let mut seeds = Vec::new();
         for id in ids {
             let mut figure = Figure::read(&experiments_dir().join(&id))?;
-            if args.quick {
-                let quick = figure.config.quick.clone();
-                figure.map_runs(|c| c.quick(&quick));
-            }
-            if args.original_training {
-                figure.map_runs(|c| c.original_training());
-            }
+            let settings = figure.config.protocols.get(protocol).clone();
+            figure.map_runs(|method, c| c.with_protocol(&settings, method));
             let figure = figure.check()?;
-            seeds.push(args.seeds.unwrap_or(if args.quick {
-                figure.config.quick.seeds
-            } else {
-                figure.config.seeds
-            }));
+            seeds.push(args.seeds.unwrap_or(settings.seeds));
             figures.push(figure);
         }
-        let default_out = match (args.quick, args.original_training) {
-            (true, false) => "results/quick",
-            (true, true) => "results/quick-original-training",
-            (false, false) => "results/reproduction",
-            (false, true) => "results/original-training",
-        };
         let out = args
             .out
             .clone()
-            .unwrap_or_else(|| crate::project_root().join(default_out));
+            .unwrap_or_else(|| crate::project_root().join("results").join(protocol.as_str()));
         Ok(Plan {
             figures,
             seeds,
             results: Results::new(out),
-            quick: args.quick,
-            original_training: args.original_training,
+            protocol,
         })
+    }
+
+    /// Whether this is the smoke-test protocol.
+    pub fn is_quick(&self) -> bool {
+        self.protocol == ProtocolName::Quick
     }
 }
 
@@ -109,38 +104,53 @@ impl Plan {
 mod tests {
     use super::*;
 
-    fn args(quick: bool, original_training: bool) -> PlanArgs {
+    fn args(protocol: ProtocolName) -> PlanArgs {
         PlanArgs {
             figures: vec!["lunar-lander".into()],
             seeds: None,
-            quick,
+            protocol,
+            quick: false,
             out: None,
-            original_training,
         }
     }
 
     #[test]
     fn unknown_figures_are_named_with_the_known_ones() {
-        let mut a = args(true, false);
+        let mut a = args(ProtocolName::Quick);
         a.figures = vec!["lunar-landr".into()];
         let e = Plan::new(&a).err().unwrap().to_string();
         assert!(e.contains("`lunar-landr`") && e.contains("lunar-lander"), "{e}");
     }
 
     #[test]
-    fn quick_settings_change_the_configs_before_they_are_checked() {
-        let p = Plan::new(&args(true, false)).unwrap();
-        let quick = &p.figures[0].config.quick;
+    fn the_protocol_changes_the_configs_before_they_are_checked() {
+        let p = Plan::new(&args(ProtocolName::Quick)).unwrap();
+        let quick = &p.figures[0].config.protocols.quick;
+        assert_eq!(p.seeds, vec![quick.seeds]);
         for run in &p.figures[0].runs {
-            assert_eq!(run.params().max_queries, Some(quick.max_queries), "{}", run.method());
-            assert_eq!(run.config().loop_config.max_queries, Some(quick.max_queries));
+            let q = quick.max_queries_of(run.method());
+            assert_eq!(run.params().max_queries, q, "{}", run.method());
+            assert_eq!(run.config().learner.training.max_steps, quick.max_steps);
         }
-        let p = Plan::new(&args(false, true)).unwrap();
-        assert!(
-            p.figures[0]
-                .runs
-                .iter()
-                .all(|r| r.config().learner.training.max_steps.is_none())
-        );
+        let p = Plan::new(&args(ProtocolName::Thesis)).unwrap();
+        assert_eq!(p.seeds, vec![5]);
+        assert!(p.results.root().ends_with("results/thesis"));
+        for run in &p.figures[0].runs {
+            assert_eq!(
+                run.config().learner.training.max_steps,
+                None,
+                "the original's full epochs"
+            );
+            assert_eq!(run.params().eval_every, 1, "evaluated after every update");
+        }
+        let queries: Vec<_> = p.figures[0].runs.iter().map(|r| r.params().max_queries).collect();
+        assert_eq!(queries, [Some(3500), Some(1000), Some(1000), Some(1000)]);
+    }
+
+    #[test]
+    fn quick_is_short_for_the_quick_protocol() {
+        let mut a = args(ProtocolName::Thesis);
+        a.quick = true;
+        assert_eq!(a.protocol(), ProtocolName::Quick);
     }
 }

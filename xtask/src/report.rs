@@ -10,6 +10,8 @@ use crate::compare::{
     MethodRuns, Reach, Verdict, against_baseline, differences, final_ranking, level_value, reach, verdict,
 };
 use crate::curves::{Band, band, mean_ci, series};
+use crate::deviations::{self, Deviation};
+use crate::experiment::ProtocolName;
 use crate::experiment::{CheckedFigure, FinalOrder, Metric, Panel, ThesisValue, Threshold, XAxis};
 use crate::files::write_atomically;
 use crate::plan::Plan;
@@ -168,7 +170,7 @@ fn draw_panel(
                 .iter()
                 .map(|r| series(r, panel.metric, panel.x, panel.smooth))
                 .collect();
-            band(&seeds, 300, panel.x_max).map(|b| (m.label.clone(), b))
+            band(&seeds, 300, panel.x_max, panel.metric.range()).map(|b| (m.label.clone(), b))
         })
         .collect();
     if bands.is_empty() {
@@ -234,6 +236,7 @@ fn threshold_table(
     figure: &CheckedFigure,
     methods: &[MethodRuns],
     expert: &ExpertBaseline,
+    json: &mut Vec<serde_json::Value>,
 ) -> Vec<String> {
     let mut disagreements = Vec::new();
     let Some(level) = level_value(&t.level, t.metric, expert) else {
@@ -252,20 +255,40 @@ fn threshold_table(
         let ran_to = m.common_queries();
         let thesis = t.thesis.get(&m.method);
         let v = verdict(r.mean_curve, ran_to, thesis);
-        let cell = verdict_cell(v);
-        if v.disagrees() {
+        let mut cell = verdict_cell(v);
+        let cause = v.disagrees().then(|| {
+            t.causes
+                .get(&m.method)
+                .cloned()
+                .unwrap_or_else(|| "none found".to_string())
+        });
+        if let Some(c) = &cause {
+            let _ = write!(cell, "; cause: {c}");
             disagreements.push(format!("{} — {}: {}", m.label, t.label, cell.replace("**", "")));
         }
         let _ = writeln!(
             out,
             "| {} | {} | {} | {} | {} |",
-            m.label,
+            method_label(figure, m),
             r.mean_curve
                 .map_or_else(|| format!("not reached by {}", fmt_q(ran_to)), fmt_q),
             per_seed_cell(r),
             thesis_cell(thesis),
             cell
         );
+        json.push(serde_json::json!({
+            "threshold": t.label,
+            "metric": t.metric,
+            "level": level,
+            "method": m.method,
+            "ran_to_queries": ran_to,
+            "mean_curve_queries": r.mean_curve,
+            "per_seed_queries": r.per_seed,
+            "thesis": thesis,
+            "verdict": verdict_cell(v).replace("**", ""),
+            "disagrees": v.disagrees(),
+            "cause": cause,
+        }));
     }
     // The thesis's central claim: every QE-DAgger variant needs fewer queries than the baseline.
     if let Some(k) = methods.iter().position(|m| m.method == figure.config.baseline) {
@@ -286,6 +309,32 @@ fn threshold_table(
         }
     }
     disagreements
+}
+
+/// A method's label, marked when it is a control.
+fn method_label(figure: &CheckedFigure, m: &MethodRuns) -> String {
+    match figure.config.controls.get(&m.method) {
+        Some(of) => format!("{} *(control of `{of}`: its learner, uniform selection)*", m.label),
+        None => m.label.clone(),
+    }
+}
+
+/// The deviations table of a figure.
+fn deviations_table(out: &mut String, deviations: &[Deviation]) {
+    out.push_str("Deviations from the original (generated from the configs, the protocol and the code's options):\n\n");
+    out.push_str("| what | original | ours | methods | why |\n| --- | --- | --- | --- | --- |\n");
+    for d in deviations {
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {} |",
+            d.what,
+            d.original,
+            d.ours,
+            d.methods,
+            if d.why.is_empty() { "—" } else { &d.why }
+        );
+    }
+    out.push('\n');
 }
 
 /// The methods' ordering at the end against the thesis's; the disagreement, if any.
@@ -329,6 +378,15 @@ fn final_order(out: &mut String, order: &FinalOrder, methods: &[MethodRuns]) -> 
     })
 }
 
+/// Mean and 95% half-width of `values`, as JSON (null when empty).
+fn interval(values: &[f64]) -> serde_json::Value {
+    if values.is_empty() {
+        return serde_json::Value::Null;
+    }
+    let (mean, half_width) = mean_ci(values);
+    serde_json::json!({"mean": mean, "ci95": half_width, "seeds": values.len()})
+}
+
 /// "Where each method ended": the last evaluation of each method.
 fn endings_table(out: &mut String, methods: &[MethodRuns]) {
     out.push_str("\nWhere each method ended (last evaluation, mean ± 95% CI over seeds):\n\n");
@@ -370,6 +428,7 @@ fn endings_table(out: &mut String, methods: &[MethodRuns]) {
 struct Section {
     body: String,
     summary: String,
+    json: serde_json::Value,
     compute: f64,
     spans: Vec<(f64, f64)>,
 }
@@ -387,10 +446,10 @@ fn figure_section(plan: &Plan, figure: &CheckedFigure, seeds: usize, figures_dir
         "\n## Figure {}: {}\n",
         figure.config.thesis_figure, figure.config.title
     );
+    let protocol = plan.protocol;
     let _ = writeln!(
         body,
-        "Seeds per method: {}; runs' compute time {}. Expert ({} episodes): reward {:.1} ± {:.1}{}, mean length {:.1}.\n",
-        seeds,
+        "Protocol `{protocol}`, seeds per method: {seeds}; runs' compute time {}. Expert ({} episodes): reward {:.1} ± {:.1}{}, mean length {:.1}.\n",
         hours(compute),
         expert.episodes,
         expert.mean_return,
@@ -404,6 +463,8 @@ fn figure_section(plan: &Plan, figure: &CheckedFigure, seeds: usize, figures_dir
         let _ = writeln!(body, "- {note}");
     }
     body.push('\n');
+    let deviations = deviations::of_figure(figure, protocol, seeds)?;
+    deviations_table(&mut body, &deviations);
     differences_table(&mut body, figure)?;
     for panel in &figure.config.panels {
         let file = format!("{id}-{}.svg", panel.id);
@@ -414,8 +475,9 @@ fn figure_section(plan: &Plan, figure: &CheckedFigure, seeds: usize, figures_dir
         }
     }
     let mut disagreements = Vec::new();
+    let mut crossings = Vec::new();
     for t in &figure.config.thresholds {
-        disagreements.extend(threshold_table(&mut body, t, figure, &methods, &expert));
+        disagreements.extend(threshold_table(&mut body, t, figure, &methods, &expert, &mut crossings));
     }
     endings_table(&mut body, &methods);
     if let Some(order) = &figure.config.final_order {
@@ -423,21 +485,43 @@ fn figure_section(plan: &Plan, figure: &CheckedFigure, seeds: usize, figures_dir
     }
     let name = format!("{} ({})", figure.config.title, figure.config.thesis_figure);
     let compared = !figure.config.thresholds.is_empty() || figure.config.final_order.is_some();
+    let setting = format!("`{protocol}`, {seeds} seeds");
     let summary = if !compared {
-        format!("| {name} | not compared: the thesis gives no number for it |\n")
+        format!("| {name} | {setting} | not compared: the thesis gives no number for it |\n")
     } else if disagreements.is_empty() {
-        format!("| {name} | agrees where comparable |\n")
+        format!("| {name} | {setting} | agrees where comparable |\n")
     } else {
         let _ = writeln!(
             body,
             "\n**Where this run disagrees with the thesis:**\n\n{}",
             disagreements.iter().map(|d| format!("- {d}\n")).collect::<String>()
         );
-        format!("| {name} | disagrees: {} |\n", disagreements.join("; "))
+        format!("| {name} | {setting} | disagrees: {} |\n", disagreements.join("; "))
     };
+    let json = serde_json::json!({
+        "figure": id,
+        "thesis_figure": figure.config.thesis_figure,
+        "title": figure.config.title,
+        "protocol": protocol,
+        "seeds": seeds,
+        "expert": {"episodes": expert.episodes, "mean_return": expert.mean_return, "success_rate": expert.success_rate},
+        "methods": methods.iter().zip(&figure.runs).map(|(m, run)| serde_json::json!({
+            "method": m.method,
+            "label": m.label,
+            "control_of": figure.config.controls.get(&m.method),
+            "max_queries": run.params().max_queries,
+            "final_eval_return": interval(&m.summaries.iter().filter_map(|s| s.final_eval_return).collect::<Vec<_>>()),
+            "final_eval_success": interval(&m.summaries.iter().filter_map(|s| s.final_eval_success).collect::<Vec<_>>()),
+            "final_queries": interval(&m.summaries.iter().map(|s| s.total_queries as f64).collect::<Vec<_>>()),
+        })).collect::<Vec<_>>(),
+        "crossings": crossings,
+        "disagreements": disagreements,
+        "deviations": deviations,
+    });
     Ok(Section {
         body,
         summary,
+        json,
         compute,
         spans: methods.iter().flat_map(|m| m.spans.iter().copied()).collect(),
     })
@@ -461,54 +545,67 @@ pub fn write(plan: &Plan, docs: &Path) -> anyhow::Result<PathBuf> {
     let mut out = String::new();
     out.push_str("# Reproduction of the thesis's experiments\n\n");
     out.push_str("<!-- Generated by `cargo xtask reproduce-figures`; do not edit by hand. -->\n\n");
-    if plan.quick {
+    let protocol = plan.protocol;
+    if plan.is_quick() {
         out.push_str(
-            "> **QUICK RUN (`--quick`)**: a smoke test with few queries, seeds and evaluation episodes. \
-             These numbers are not the reproduction.\n\n",
+            "> **QUICK RUN (`--protocol quick`)**: a smoke test with few queries, seeds and evaluation \
+             episodes, and updates capped at a few steps. These numbers are not the reproduction.\n\n",
         );
     }
     let invocations = plan.results.invocations();
     let wall: f64 = invocations.iter().map(|i| i.elapsed_seconds).sum();
     let workers = invocations.iter().map(|i| i.workers).max().unwrap_or(1);
+    let commit = commit();
     let _ = writeln!(
         out,
-        "Generated by `cargo xtask reproduce-figures{}{}` at commit `{}` on {}. \
+        "Generated by `cargo xtask reproduce-figures --protocol {protocol}` at commit `{commit}` on {}. \
          The invocations that ran them took {} of wall time ({} of them, up to {workers} runs at a time; \
          one killed midway counts up to its last finished run); from the first run's start to the last \
          run's end {} passed; the runs' own compute times add up to {}.\n",
-        if plan.quick { " --quick" } else { "" },
-        if plan.original_training {
-            " --original-training"
-        } else {
-            ""
-        },
-        commit(),
         machine(),
         hours(wall),
         invocations.len(),
         hours((last_end - first_start).max(0.0)),
         hours(compute),
     );
-    out.push_str(if plan.original_training {
-        "Training: the original code's protocol, every update trains 10 epochs over the whole labelled set.\n\n"
-    } else {
-        "Training: see each figure's notes; `--original-training` reruns every figure with the original \
-         code's 10 full epochs per update.\n\n"
-    });
+    let _ = writeln!(
+        out,
+        "Protocol `{protocol}`: {}\n",
+        match protocol {
+            ProtocolName::Thesis =>
+                "the original code's protocol: every update trains 10 epochs over the whole labelled set, the greedy learner is evaluated after every update, the thesis's query budgets, 5 seeds.",
+            ProtocolName::Budget =>
+                "the original's training and evaluation rules with smaller query budgets and fewer seeds; every method of a figure follows the same rules.",
+            ProtocolName::Quick => "a smoke test; every method of a figure follows the same rules.",
+        }
+    );
     out.push_str(
         "Curves: the mean over seeds of the held-out evaluation of the greedy learner after each \
          evaluated update, each seed's value held until its next evaluation; bands are 95% Student-t \
-         intervals over seeds. \"Mean curve\" is the first query count at which that mean reaches the \
-         level; \"per seed\" averages the first crossing of the seeds that reached it. The verdict \
-         compares the mean curve with the thesis (agreement within a factor of 2).\n\n",
+         intervals over seeds (exact quantiles), clipped to the metric's range. \"Mean curve\" is the \
+         first query count at which that mean reaches the level; \"per seed\" averages the first \
+         crossing of the seeds that reached it. The verdict compares the mean curve with the thesis \
+         (agreement within a factor of 2); a disagreement names its known cause, or says none was \
+         found. Each figure lists its deviations from the original.\n\n",
     );
-    out.push_str("| figure | against the thesis |\n| --- | --- |\n");
+    out.push_str("| figure | protocol, seeds | against the thesis |\n| --- | --- | --- |\n");
     for s in &sections {
         out.push_str(&s.summary);
     }
     for s in &sections {
         out.push_str(&s.body);
     }
+    let json = serde_json::json!({
+        "generated_by": format!("cargo xtask reproduce-figures --protocol {protocol}"),
+        "commit": commit,
+        "machine": machine(),
+        "protocol": protocol,
+        "figures": sections.iter().map(|s| s.json.clone()).collect::<Vec<_>>(),
+    });
+    write_atomically(
+        &docs.join("reproduction.json"),
+        (serde_json::to_string_pretty(&json)? + "\n").as_bytes(),
+    )?;
     let path = docs.join("REPRODUCTION.md");
     write_atomically(&path, out.as_bytes())?;
     Ok(path)

@@ -12,7 +12,7 @@ use anyhow::bail;
 use il_core::EpisodeLimits;
 use indicatif::ProgressBar;
 
-use crate::experiment::{CheckedFigure, CheckedRun};
+use crate::experiment::{CheckedFigure, CheckedRun, ProtocolName};
 use crate::experts::run_expert_episodes;
 use crate::files::ensure_writable_dir;
 use crate::plan::{Plan, PlanArgs};
@@ -61,10 +61,19 @@ enum Job<'a> {
 }
 
 impl Job<'_> {
+    /// Whether the job's results are there, for this job's settings: an expert baseline of as
+    /// many episodes, a finished run of the same config. A finished run of another config is not
+    /// done: the runner then refuses its folder, naming it, rather than the report reading it.
     fn is_done(&self) -> bool {
         match self {
-            Job::Expert { figure, results, .. } => results.expert_path(&figure.config.id).is_file(),
-            Job::Run { dir, .. } => dir.is_done(),
+            Job::Expert {
+                figure,
+                results,
+                episodes,
+            } => results
+                .read_baseline(&figure.config.id)
+                .is_ok_and(|b| b.episodes as u64 == *episodes),
+            Job::Run { dir, run, .. } => dir.is_done() && dir.holds_config(run.config()),
         }
     }
 }
@@ -145,11 +154,7 @@ fn shard<T>(jobs: Vec<T>, (i, n): (usize, usize)) -> Vec<T> {
 fn jobs_of(plan: &Plan, checkpoint_every: Duration) -> Vec<Job<'_>> {
     let mut jobs = Vec::new();
     for figure in &plan.figures {
-        let episodes = if plan.quick {
-            figure.config.quick.expert_episodes
-        } else {
-            figure.config.expert_episodes
-        };
+        let episodes = figure.config.protocols.get(plan.protocol).expert_episodes;
         jobs.push(Job::Expert {
             figure,
             episodes: episodes as u64,
@@ -187,10 +192,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let plan = Plan::new(&args.plan)?;
     ensure_writable_dir(plan.results.root())?;
-    let docs = match (&args.docs, plan.quick || plan.original_training) {
+    let docs = match (&args.docs, plan.protocol) {
         (Some(d), _) => d.clone(),
-        (None, false) => crate::project_root().join("docs"),
-        (None, true) => plan.results.root().to_path_buf(),
+        (None, ProtocolName::Thesis) => crate::project_root().join("docs"),
+        (None, _) => plan.results.root().to_path_buf(),
     };
     if shard_of.is_none() {
         ensure_writable_dir(&docs.join("figures"))?;
@@ -277,18 +282,44 @@ mod tests {
         Plan::new(&PlanArgs {
             figures: vec!["lunar-lander".into()],
             seeds: None,
-            quick: true,
+            protocol: ProtocolName::Quick,
+            quick: false,
             out: None,
-            original_training: false,
         })
         .unwrap()
+    }
+
+    #[test]
+    fn a_finished_run_counts_as_done_only_for_the_config_it_ran() {
+        let out = std::env::temp_dir().join(format!("qe-done-{}", std::process::id()));
+        let mut plan = quick_lunar_lander();
+        plan.results = Results::new(out.clone());
+        let run = &plan.figures[0].runs[1];
+        let dir = plan.results.run_dir("lunar-lander", run.method(), 0);
+        std::fs::create_dir_all(dir.config_path().parent().unwrap()).unwrap();
+        std::fs::write(dir.done_path(), "{}").unwrap();
+        let job = |plan: &Plan| {
+            jobs_of(plan, Duration::ZERO)
+                .into_iter()
+                .find(|j| j.name() == format!("lunar-lander/{}/seed-0", run.method()))
+                .unwrap()
+                .is_done()
+        };
+        std::fs::write(dir.config_path(), "{\"an\": \"older config\"}").unwrap();
+        assert!(
+            !job(&plan),
+            "a run of another config must be rerun or refused, not reported"
+        );
+        std::fs::write(dir.config_path(), serde_json::to_string_pretty(run.config()).unwrap()).unwrap();
+        assert!(job(&plan));
+        std::fs::remove_dir_all(out).unwrap();
     }
 
     #[test]
     fn the_shards_of_a_plan_cover_its_jobs_once() {
         let p = quick_lunar_lander();
         let all: Vec<String> = jobs_of(&p, Duration::ZERO).iter().map(Job::name).collect();
-        assert_eq!(all.len(), 1 + 5, "the expert baseline and one seed of five methods");
+        assert_eq!(all.len(), 1 + 4, "the expert baseline and one seed of four methods");
         let mut merged: Vec<String> = (1..=3)
             .flat_map(|i| shard(jobs_of(&p, Duration::ZERO), (i, 3)))
             .map(|j| j.name())

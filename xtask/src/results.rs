@@ -246,13 +246,21 @@ impl RunDir {
         format!("learner-{iteration}.bin")
     }
 
-    fn done_path(&self) -> PathBuf {
+    /// `done.json`, written when the run has finished.
+    pub fn done_path(&self) -> PathBuf {
         self.dir.join("done.json")
     }
 
     /// `learner.bin`, the final policy.
     pub fn final_learner_path(&self) -> PathBuf {
         self.dir.join("learner.bin")
+    }
+
+    /// Whether `config.json` holds `config`, as the runner writes it.
+    pub fn holds_config(&self, config: &crate::experiment::RunConfig) -> bool {
+        let written = std::fs::read_to_string(self.config_path());
+        let wanted = serde_json::to_string_pretty(config);
+        matches!((written, wanted), (Ok(a), Ok(b)) if a == b)
     }
 
     /// Whether the run has finished.

@@ -111,7 +111,7 @@ fn the_quick_reproduction_writes_a_marked_report_with_plots_and_a_rerun_changes_
     let again = quick(&[]);
     assert!(again.status.success(), "{}", stderr(&again));
     assert!(
-        stderr(&again).contains("6 finished already, 0 to do"),
+        stderr(&again).contains("5 finished already, 0 to do"),
         "{}",
         stderr(&again)
     );

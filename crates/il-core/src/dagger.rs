@@ -303,7 +303,7 @@ impl<E: Env, X: Expert, L: Learner, S: Selector> QeDagger<E, X, L, S> {
             let limits = self.limits();
             let learner = &mut self.learner;
             let episode = run_episode(&mut self.env, seed, limits, &context, |view| {
-                learner.act(view.obs).map_err(|source| LoopError::Learner {
+                learner.act_eval(view.obs).map_err(|source| LoopError::Learner {
                     context: format!("{context}, step {}", view.step),
                     source,
                 })

@@ -36,6 +36,13 @@ pub trait Learner: Policy {
         let _ = (states, rng);
         Err(LearnerError::Unsupported("committee predictions".into()))
     }
+
+    /// The action in a held-out evaluation episode. The default is [`Policy::act`]; a learner
+    /// whose evaluation rule differs from its roll-out rule (the original code rolls out on the
+    /// mean of 32 dropout passes and evaluates the deterministic net) overrides it.
+    fn act_eval(&mut self, obs: &Observation) -> Result<Action, LearnerError> {
+        self.act(obs)
+    }
 }
 
 impl<P: Policy + ?Sized> Policy for Box<P> {
@@ -50,6 +57,9 @@ impl<L: Learner + ?Sized> Learner for Box<L> {
     }
     fn committee(&mut self, states: &[&Observation], rng: &mut SeededRng) -> Result<Committee, LearnerError> {
         (**self).committee(states, rng)
+    }
+    fn act_eval(&mut self, obs: &Observation) -> Result<Action, LearnerError> {
+        (**self).act_eval(obs)
     }
 }
 

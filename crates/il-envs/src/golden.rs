@@ -91,8 +91,8 @@ fn golden_expert_hashes() {
         ("fetch-reach", 0xa3f8_b52b_edb6_c147),
         ("fetch-push", 0x8816_304d_e775_786a),
         ("fetch-pick-and-place", 0x26d4_d518_35ed_3704),
-        ("invaders", 0x6d1c_c966_8036_e0b7),
-        ("invaders-state", 0x5136_6bf7_5fd0_e43e),
+        ("invaders", 0xfb92_dcc1_d920_0774),
+        ("invaders-state", 0x7055_ee49_f484_9f3e),
     ];
     // Only the compiled-in tasks (all of them with the default features).
     let golden: Vec<(&str, u64)> = golden

@@ -54,7 +54,7 @@ mod golden;
 #[cfg(feature = "fetch")]
 pub use fetch::{FetchEnv, FetchExpert, FetchTask};
 #[cfg(feature = "invaders")]
-pub use invaders::{Formation, Invaders, InvadersExpert, InvadersState, ObsKind};
+pub use invaders::{Formation, Invaders, InvadersExpert, InvadersState, ObsKind, STICKY_ACTIONS};
 #[cfg(feature = "lunar-lander")]
 pub use lunar_lander::{LanderState, LunarLander, LunarLanderHeuristic, RewardParts, SolverSettings, Terrain};
 pub use point_mass::{PointMass, PointMassExpert};

@@ -24,11 +24,13 @@ pub enum TrunkConfig {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum GaussianLoss {
-    /// Eq. 3.3: `exp(-log_var) * (a* - mean)^2 + log_var`, summed over action dims, averaged over
-    /// the batch, with `log_var` bounded to [-20, 20] so that a label the mean fits exactly cannot
-    /// drive it to overflow. The head has a log-variance output.
+    /// Eq. 3.3, as the original: `exp(-log_var) * (a* - mean)^2 + log_var`, summed over action
+    /// dims and averaged over the batch; with concrete dropout its regulariser is added once per
+    /// action dim. The head has a log-variance output, floored smoothly (see
+    /// [`HeadConfig::Gaussian::log_var_floor`]).
     Heteroscedastic,
-    /// Mean squared error, summed over action dims, averaged over the batch. No log-variance output.
+    /// Mean squared error averaged over every element (rows x action dims), as the original. No
+    /// log-variance output.
     Mse,
 }
 
@@ -49,7 +51,23 @@ pub enum HeadConfig {
         max_action: Vec<f32>,
         /// The training loss.
         loss: GaussianLoss,
+        /// The heteroscedastic head's smooth log-variance floor `f`: the log-variance is
+        /// `f + (x + sqrt(x^2 + 4)) / 2` of the raw output `r`, `x = r - f`. Above the floor it is
+        /// the raw output (within `1 / x`), as the original's unbounded one; towards the floor its
+        /// gradient falls off as `1 / x^2`, never to zero, and `exp(-log_var)` stays below
+        /// `exp(-f)`. Exact labels (the scripted Fetch experts' +-1 gripper) drive an unbounded
+        /// log-variance to overflow, and a hard clamp freezes it. `null`: unbounded, as the
+        /// original (a deviation the report lists otherwise). Unused by the MSE loss.
+        #[serde(default = "default_log_var_floor")]
+        log_var_floor: Option<f32>,
     },
+}
+
+/// The default smooth floor of the log-variance: variances above about 4.5e-5.
+pub const DEFAULT_LOG_VAR_FLOOR: f32 = -10.0;
+
+fn default_log_var_floor() -> Option<f32> {
+    Some(DEFAULT_LOG_VAR_FLOOR)
 }
 
 /// Dropout of the dense layers, which is also what makes the committee.
@@ -105,12 +123,37 @@ pub struct TrainConfig {
     pub batch_size: usize,
     /// Adam's learning rate.
     pub learning_rate: f64,
-    /// L2 regularisation: `l2 * sum W^2` over the weights (not biases) is added to the loss.
+    /// L2 regularisation, as the original's `l2 * sum W^2 / 2` over every kernel (heads and
+    /// convolutions included, not biases), added to the loss.
     pub l2: f32,
     /// Each parameter tensor's gradient is clipped to this L2 norm; `None` for no clipping.
     pub grad_clip_norm: Option<f32>,
-    /// The cheaper mode: stop an update after this many gradient steps. `None` trains all epochs.
+    /// The cheaper mode: stop an update after this many gradient steps. `None` trains all epochs,
+    /// as the original.
     pub max_steps: Option<usize>,
+    /// Larger minibatches once the labelled set is large (the original's Space Invaders learner:
+    /// 1024 above 10,000 labels). `None`: `batch_size` throughout.
+    pub large_batches: Option<LargeBatches>,
+}
+
+/// A second minibatch size for large labelled sets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LargeBatches {
+    /// Updates on more labels than this use `batch_size`.
+    pub above_labels: usize,
+    /// The minibatch size of those updates.
+    pub batch_size: usize,
+}
+
+impl TrainConfig {
+    /// The minibatch size of an update on `labels` labels.
+    pub fn batch_size_for(&self, labels: usize) -> usize {
+        match self.large_batches {
+            Some(large) if labels > large.above_labels => large.batch_size,
+            _ => self.batch_size,
+        }
+    }
 }
 
 impl Default for TrainConfig {
@@ -123,6 +166,7 @@ impl Default for TrainConfig {
             l2: 0.0,
             grad_clip_norm: Some(10.0),
             max_steps: None,
+            large_batches: None,
         }
     }
 }
@@ -180,11 +224,16 @@ pub struct NetConfig {
     /// Stochastic passes per state in a committee prediction.
     #[serde(default = "default_committee_passes")]
     pub committee_passes: usize,
-    /// Passes averaged for the greedy action: 0 acts from the deterministic net (dropout off);
-    /// T > 0 acts from the mean of T dropout passes, as the original does for a learner used with
-    /// a committee.
+    /// Passes averaged for the greedy action in training roll-outs: 0 acts from the deterministic
+    /// net (dropout off); T > 0 acts from the mean of T dropout passes, as the original does in
+    /// every pool-mode (QE-DAgger) roll-out with T = 32.
     #[serde(default)]
     pub act_passes: usize,
+    /// Passes averaged for the greedy action at evaluation. `None`: the original's rule, the
+    /// deterministic net for MC dropout and one stochastic pass for concrete dropout (whose
+    /// dropout the original never turns off); see [`NetParams::eval_passes`].
+    #[serde(default)]
+    pub eval_passes: Option<usize>,
     /// The CPU backend.
     #[serde(default)]
     pub backend: Backend,
@@ -206,13 +255,14 @@ impl NetConfig {
             training: TrainConfig::default(),
             committee_passes: default_committee_passes(),
             act_passes: 0,
+            eval_passes: None,
             backend: Backend::default(),
         }
     }
 
     /// A Gaussian MLP for `obs_dim` inputs and actions bounded by `max_action`, with the
     /// heteroscedastic loss and concrete dropout (the original's Fetch learner with concrete
-    /// dropout: clipping at 50, L2 1e-5).
+    /// dropout: clipping at 50, no L2 besides the concrete regulariser).
     pub fn gaussian(obs_dim: usize, max_action: Vec<f32>, hidden: Vec<usize>) -> Self {
         NetConfig {
             obs_shape: vec![obs_dim],
@@ -220,15 +270,16 @@ impl NetConfig {
             head: HeadConfig::Gaussian {
                 max_action,
                 loss: GaussianLoss::Heteroscedastic,
+                log_var_floor: default_log_var_floor(),
             },
             dropout: DropoutConfig::concrete(),
             training: TrainConfig {
-                l2: 1e-5,
                 grad_clip_norm: Some(50.0),
                 ..TrainConfig::default()
             },
             committee_passes: default_committee_passes(),
             act_passes: 0,
+            eval_passes: None,
             backend: Backend::default(),
         }
     }
@@ -279,12 +330,25 @@ impl Check for NetConfig {
             HeadConfig::Categorical { classes } if *classes < 2 => {
                 return Err(err("head.classes", classes, "needs at least 2 classes"));
             }
-            HeadConfig::Gaussian { max_action, .. } => {
+            HeadConfig::Gaussian {
+                max_action,
+                log_var_floor,
+                ..
+            } => {
                 if max_action.is_empty() || max_action.iter().any(|m| !m.is_finite() || *m <= 0.0) {
                     return Err(err(
                         "head.max_action",
                         &format!("{max_action:?}"),
                         "needs at least one dimension, each bound finite and positive",
+                    ));
+                }
+                if let Some(f) = log_var_floor
+                    && !(f.is_finite() && (-80.0..=80.0).contains(f))
+                {
+                    return Err(err(
+                        "head.log_var_floor",
+                        f,
+                        "must be finite and within [-80, 80] (exp(-floor) must fit an f32), or null",
                     ));
                 }
             }
@@ -345,6 +409,11 @@ impl Check for NetConfig {
                 &0,
                 "must be at least 1 (or absent for full epochs)",
             ));
+        }
+        if let Some(large) = t.large_batches
+            && large.batch_size == 0
+        {
+            return Err(err("training.large_batches.batch_size", &0, "must be at least 1"));
         }
         if self.committee_passes == 0 {
             return Err(err("committee_passes", &0, "must be at least 1"));
@@ -449,6 +518,23 @@ impl NetParams {
         match &self.0.head {
             HeadConfig::Categorical { classes } => *classes,
             HeadConfig::Gaussian { max_action, .. } => max_action.len(),
+        }
+    }
+
+    /// Passes averaged for the greedy action at evaluation: `eval_passes`, or the original's rule
+    /// (0, the deterministic net, except 1 stochastic pass with concrete dropout).
+    pub fn eval_passes(&self) -> usize {
+        self.0.eval_passes.unwrap_or(match self.0.dropout {
+            DropoutConfig::Concrete { .. } => 1,
+            DropoutConfig::None | DropoutConfig::Mc { .. } => 0,
+        })
+    }
+
+    /// The smooth log-variance floor of a heteroscedastic head (`None`: unbounded or no head).
+    pub fn log_var_floor(&self) -> Option<f32> {
+        match &self.0.head {
+            HeadConfig::Gaussian { log_var_floor, .. } if self.heteroscedastic() => *log_var_floor,
+            _ => None,
         }
     }
 

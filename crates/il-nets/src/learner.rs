@@ -58,8 +58,10 @@ pub struct NetLearner {
     pub(crate) optim: ModuleOptimizer,
     /// `[1, dims]` action bounds on the autodiff and plain devices.
     max_action: Option<(Tensor<2>, Tensor<2>)>,
-    /// Greedy actions taken with dropout passes: the seed of the next one's stream.
+    /// Greedy roll-out actions taken with dropout passes: the seed of the next one's stream.
     pub(crate) act_calls: u64,
+    /// Evaluation actions taken with dropout passes: the seed of the next one's stream.
+    pub(crate) eval_calls: u64,
     /// Updates done so far.
     pub(crate) updates: u64,
 }
@@ -94,9 +96,6 @@ fn plain_device(backend: Backend) -> Device {
         other => unreachable!("the config check refuses backend {other:?} in this build"),
     }
 }
-
-/// Bound of the log-variance in the heteroscedastic loss (variances from 2e-9 to 5e8).
-const LOG_VAR_BOUND: f32 = 20.0;
 
 fn tensor2(values: Vec<f32>, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
     Tensor::from_data(TensorData::new(values, [rows, cols]), device)
@@ -145,6 +144,7 @@ impl NetLearner {
             optim,
             max_action,
             act_calls: 0,
+            eval_calls: 0,
             updates: 0,
         }
     }
@@ -302,37 +302,33 @@ impl NetLearner {
         Ok(out)
     }
 
-    /// The minibatch loss: data term, L2 and the concrete-dropout regulariser (N = `n_total`).
+    /// The minibatch loss, with the original's reductions: cross-entropy summed over the rows;
+    /// MSE averaged over every element; the heteroscedastic term summed over action dims and
+    /// averaged over the rows, with the concrete-dropout regulariser (N = `n_total`) added once per
+    /// action dim; and `l2 * sum W^2 / 2`.
     pub(crate) fn loss(&self, model: &Net, x: Tensor<2>, y: Tensor<2>, noise: &Noise, n_total: usize) -> Tensor<1> {
         let rows = x.dims()[0] as f32;
+        let dims = self.params.out_dim() as f32;
         let feats = model.features(x, &self.config().obs_shape);
-        let out = model.forward_dense(feats, noise);
-        let data = match (&self.max_action, out.log_var) {
-            (None, _) => (log_softmax(out.out, 1) * y).sum().neg(),
+        let out = model.forward_dense(feats, noise, self.params.log_var_floor());
+        let (mut loss, regulariser_copies) = match (&self.max_action, out.log_var) {
+            (None, _) => ((log_softmax(out.out, 1) * y).sum().neg(), 1.0),
             (Some((max_a, _)), log_var) => {
                 let err2 = (y - gaussian_mean(out.out, max_a)).square();
                 match log_var {
-                    // The log-variance is bounded to [-LOG_VAR_BOUND, LOG_VAR_BOUND]: where a label
-                    // saturates the tanh mean (the Fetch experts' +-1 gripper commands), the f32
-                    // error is exactly 0, an unbounded log-variance falls until exp overflows, and
-                    // the loss turns NaN (seen on FetchPush).
-                    Some(lv) => {
-                        let lv = lv.clamp(-LOG_VAR_BOUND, LOG_VAR_BOUND);
-                        (err2 * lv.clone().neg().exp() + lv).sum()
-                    }
-                    None => err2.sum(),
+                    Some(lv) => ((err2 * lv.clone().neg().exp() + lv).sum().div_scalar(rows), dims),
+                    None => (err2.sum().div_scalar(rows * dims), 1.0),
                 }
             }
         };
-        let mut loss = data.div_scalar(rows);
         let t = &self.config().training;
         if t.l2 > 0.0 {
-            loss = loss + model.weights_squared().mul_scalar(t.l2);
+            loss = loss + model.weights_squared().mul_scalar(t.l2 / 2.0);
         }
         if let DropoutConfig::Concrete { length_scale, .. } = self.config().dropout {
             let n = n_total as f32;
             if let Some(reg) = model.concrete_regulariser(length_scale * length_scale / n, 2.0 / n) {
-                loss = loss + reg;
+                loss = loss + reg.mul_scalar(regulariser_copies);
             }
         }
         loss
@@ -355,12 +351,17 @@ impl NetLearner {
         let mut steps = 0usize;
         let mut epoch_loss: Option<Tensor<1>> = None;
         let mut epoch_steps = 0usize;
+        let batch_size = t.batch_size_for(n);
+        let out_of_steps = |steps: usize| t.max_steps.is_some_and(|m| steps >= m);
         'epochs: for _ in 0..t.epochs {
+            if out_of_steps(steps) {
+                break;
+            }
             order.shuffle(rng);
             epoch_loss = None;
             epoch_steps = 0;
-            for batch in order.chunks(t.batch_size) {
-                if t.max_steps.is_some_and(|m| steps >= m) {
+            for batch in order.chunks(batch_size) {
+                if out_of_steps(steps) {
                     break 'epochs;
                 }
                 let rows = batch.len();
@@ -404,9 +405,11 @@ impl NetLearner {
         let _flush = crate::denormals::FlushDenormals::new();
         let s = states.len();
         let x = tensor2(self.gather_refs(states)?, s, self.params.obs_len(), &self.valid_device);
-        let out = self
-            .valid
-            .forward_dense(self.valid.features(x, &self.config().obs_shape), &Noise::default());
+        let out = self.valid.forward_dense(
+            self.valid.features(x, &self.config().obs_shape),
+            &Noise::default(),
+            self.params.log_var_floor(),
+        );
         let values = match &self.max_action {
             None => to_vec(softmax(out.out, 1)),
             Some((_, max_a)) => to_vec(gaussian_mean(out.out, max_a)),
@@ -451,7 +454,7 @@ impl NetLearner {
                 .repeat_dim(1, passes)
                 .reshape([rows * passes, f]);
             let noise = self.sample_noise(rows * passes, rng, &self.valid_device);
-            let out = self.valid.forward_dense(stacked, &noise);
+            let out = self.valid.forward_dense(stacked, &noise, self.params.log_var_floor());
             let v = match &self.max_action {
                 None => to_vec(softmax(out.out, 1)),
                 Some((_, max_a)) => to_vec(gaussian_mean(out.out, max_a)),
@@ -487,15 +490,36 @@ impl NetLearner {
         })
     }
 
-    /// The greedy action: from the deterministic net, or from the mean of `act_passes` dropout
-    /// passes (their masks from a stream derived from the seed and the number of such calls).
+    /// The greedy action in a training roll-out: from the deterministic net, or from the mean of
+    /// `act_passes` dropout passes (their masks from a stream derived from the seed and the number
+    /// of such calls).
     pub fn greedy(&mut self, obs: &Observation) -> Result<Action, NetsError> {
         let passes = self.config().act_passes;
+        let calls = self.act_calls;
+        if passes > 0 {
+            self.act_calls += 1;
+        }
+        self.greedy_from(obs, passes, mix(self.seed ^ 0xAC7) ^ mix(calls))
+    }
+
+    /// The greedy action at evaluation: from the mean of [`NetParams::eval_passes`] passes (0: the
+    /// deterministic net), their masks from a stream of their own.
+    pub fn greedy_eval(&mut self, obs: &Observation) -> Result<Action, NetsError> {
+        let passes = self.params.eval_passes();
+        let calls = self.eval_calls;
+        if passes > 0 {
+            self.eval_calls += 1;
+        }
+        self.greedy_from(obs, passes, mix(self.seed ^ 0xE7A1) ^ mix(calls))
+    }
+
+    /// The argmax (categorical) or the mean (Gaussian) of `passes` passes drawn from a stream
+    /// seeded by `stream`, or of the deterministic net for 0 passes or no dropout.
+    fn greedy_from(&self, obs: &Observation, passes: usize, stream: u64) -> Result<Action, NetsError> {
         let mean = if passes == 0 || matches!(self.config().dropout, DropoutConfig::None) {
             self.predict(&[obs])?.values
         } else {
-            let mut rng = SeededRng::seed_from_u64(mix(self.seed ^ 0xAC7) ^ mix(self.act_calls));
-            self.act_calls += 1;
+            let mut rng = SeededRng::seed_from_u64(stream);
             let (values, _) = self.passes(&[obs], passes, &mut rng)?;
             let dims = self.params.out_dim();
             let mut mean = vec![0.0f32; dims];
@@ -541,5 +565,9 @@ impl Learner for NetLearner {
 
     fn committee(&mut self, states: &[&Observation], rng: &mut SeededRng) -> Result<Committee, LearnerError> {
         Ok(self.predict_committee(states, rng)?)
+    }
+
+    fn act_eval(&mut self, obs: &Observation) -> Result<Action, LearnerError> {
+        Ok(self.greedy_eval(obs)?)
     }
 }

@@ -16,6 +16,9 @@ mod loss_tests;
 mod net;
 mod persist;
 
-pub use config::{Backend, DropoutConfig, GaussianLoss, HeadConfig, NetConfig, NetParams, TrainConfig, TrunkConfig};
+pub use config::{
+    Backend, DEFAULT_LOG_VAR_FLOOR, DropoutConfig, GaussianLoss, HeadConfig, LargeBatches, NetConfig, NetParams,
+    TrainConfig, TrunkConfig,
+};
 pub use error::NetsError;
 pub use learner::{DropRate, NetLearner, Predictions};

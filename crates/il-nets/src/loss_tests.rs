@@ -81,11 +81,12 @@ const CATEGORICAL_X: [&[f32]; 3] = [&[1.0, 0.0], &[0.0, 1.0], &[1.0, 1.0]];
 const CATEGORICAL_Y: [&[f32]; 3] = [&[0.0, 1.0, 0.0], &[1.0, 0.0, 0.0], &[0.0, 0.0, 1.0]];
 
 #[test]
-fn cross_entropy_is_the_mean_over_rows_of_minus_log_p_of_the_label() {
+fn cross_entropy_is_the_sum_over_rows_of_minus_log_p_of_the_label() {
     // Row 0: softmax(0, ln 2, ln 5) = (1, 2, 5) / 8, label 1: -ln(2/8) = ln 4.
     // Row 1: softmax(ln 3, 0, 0) = (3, 1, 1) / 5, label 0: -ln(3/5).
     // Row 2: softmax(ln 3, ln 2, ln 5) = (3, 2, 5) / 10, label 2: -ln(5/10) = ln 2.
-    let want = (4f64.ln() + (5.0f64 / 3.0).ln() + 2f64.ln()) / 3.0;
+    // Summed over the rows, as the original (not averaged).
+    let want = 4f64.ln() + (5.0f64 / 3.0).ln() + 2f64.ln();
     let learner = categorical(0.0);
     assert_close(
         loss_of(&learner, &CATEGORICAL_X, &CATEGORICAL_Y, 3),
@@ -95,27 +96,29 @@ fn cross_entropy_is_the_mean_over_rows_of_minus_log_p_of_the_label() {
 }
 
 #[test]
-fn l2_adds_l2_times_the_squared_weights_and_leaves_biases_out() {
+fn l2_adds_half_of_l2_times_the_squared_weights_and_leaves_biases_out() {
     let l2 = 0.01;
     let head_squared = 2f64.ln().powi(2) + 5f64.ln().powi(2) + 3f64.ln().powi(2);
     let plain = loss_of(&categorical(0.0), &CATEGORICAL_X, &CATEGORICAL_Y, 3);
     let with_l2 = loss_of(&categorical(l2), &CATEGORICAL_X, &CATEGORICAL_Y, 3);
-    // The head's biases (3 x 0.5^2) would add 0.0075 more if they were counted.
+    // The original's `l2 * sum W^2 / 2`; the head's biases (3 x 0.5^2) would add 0.00375 more if
+    // they were counted.
     assert_close(
         with_l2 - plain,
-        f64::from(l2) * (TRUNK_WEIGHTS_SQUARED + head_squared),
+        f64::from(l2) * (TRUNK_WEIGHTS_SQUARED + head_squared) / 2.0,
         "L2 term",
     );
 }
 
 /// Gaussian over 3 action dims bounded by (2, 0.5, 1); means `max * tanh(out)`:
 /// input 0 gives means (1, 0, -0.25), input 1 gives (0, 0.4, 0). The log-variance head gives
-/// (ln 2, 0, 1) for input 0 and (-ln 4, 30, 0) for input 1; 30 lies beyond the bound of 20.
-fn gaussian(loss: GaussianLoss, dropout: DropoutConfig, l2: f32) -> NetLearner {
+/// (ln 2, 0, 1) for input 0 and (-ln 4, 30, 0) for input 1, before the floor `log_var_floor`.
+fn gaussian_floored(loss: GaussianLoss, dropout: DropoutConfig, l2: f32, log_var_floor: Option<f32>) -> NetLearner {
     let mut config = NetConfig::gaussian(2, vec![2.0, 0.5, 1.0], vec![3]);
     config.head = HeadConfig::Gaussian {
         max_action: vec![2.0, 0.5, 1.0],
         loss,
+        log_var_floor,
     };
     config.dropout = dropout;
     config.training.l2 = l2;
@@ -143,30 +146,64 @@ fn gaussian(loss: GaussianLoss, dropout: DropoutConfig, l2: f32) -> NetLearner {
     learner
 }
 
+/// [`gaussian_floored`] without a floor (the original's unbounded log-variance).
+fn gaussian(loss: GaussianLoss, dropout: DropoutConfig, l2: f32) -> NetLearner {
+    gaussian_floored(loss, dropout, l2, None)
+}
+
 const GAUSSIAN_X: [&[f32]; 2] = [&[1.0, 0.0], &[0.0, 1.0]];
 /// Squared errors against the means above: (0.25, 0.01, 0) and (1, 0, 1).
 const GAUSSIAN_Y: [&[f32]; 2] = [&[0.5, 0.1, -0.25], &[1.0, 0.4, -1.0]];
 
 #[test]
-fn mse_sums_squared_errors_over_action_dims_and_averages_over_rows() {
+fn mse_averages_squared_errors_over_rows_and_action_dims() {
     let learner = gaussian(GaussianLoss::Mse, DropoutConfig::None, 0.0);
     assert!(
         learner.model.log_var.is_none(),
         "the MSE head has no log-variance output"
     );
-    let want = (0.25 + 0.01 + 0.0 + 1.0 + 0.0 + 1.0) / 2.0;
+    // The mean over all 2 x 3 elements, as the original.
+    let want = (0.25 + 0.01 + 0.0 + 1.0 + 0.0 + 1.0) / 6.0;
     assert_close(loss_of(&learner, &GAUSSIAN_X, &GAUSSIAN_Y, 2), want, "MSE");
 }
 
 #[test]
-fn heteroscedastic_loss_weighs_each_error_by_exp_minus_log_var_and_bounds_log_var_at_20() {
+fn heteroscedastic_loss_weighs_each_error_by_exp_minus_log_var_sums_dims_and_averages_rows() {
     let learner = gaussian(GaussianLoss::Heteroscedastic, DropoutConfig::None, 0.0);
     // Row 0: 0.25 e^{-ln 2} + ln 2,  0.01 e^0 + 0,  0 e^{-1} + 1.
-    // Row 1: 1 e^{ln 4} - ln 4,      0 e^{-20} + 20 (30 bounded to 20),  1 e^0 + 0.
+    // Row 1: 1 e^{ln 4} - ln 4,      0 e^{-30} + 30,  1 e^0 + 0.
     let row0 = 0.125 + 2f64.ln() + 0.01 + 1.0;
-    let row1 = 4.0 - 4f64.ln() + 20.0 + 1.0;
+    let row1 = 4.0 - 4f64.ln() + 30.0 + 1.0;
     let want = (row0 + row1) / 2.0;
     assert_close(loss_of(&learner, &GAUSSIAN_X, &GAUSSIAN_Y, 2), want, "heteroscedastic");
+}
+
+/// The smooth floor `f + (x + sqrt(x^2 + 4)) / 2` of a raw log-variance `r`, `x = r - f`.
+fn floored(raw: f64, floor: f64) -> f64 {
+    let x = raw - floor;
+    floor + (x + (x * x + 4.0).sqrt()) / 2.0
+}
+
+#[test]
+fn the_floored_log_variance_enters_the_loss_in_place_of_the_raw_one() {
+    let f = 1.0f32;
+    let learner = gaussian_floored(GaussianLoss::Heteroscedastic, DropoutConfig::None, 0.0, Some(f));
+    let f = f64::from(f);
+    let term = |err2: f64, raw: f64| {
+        let lv = floored(raw, f);
+        err2 * (-lv).exp() + lv
+    };
+    let row0 = term(0.25, 2f64.ln()) + term(0.01, 0.0) + term(0.0, 1.0);
+    let row1 = term(1.0, -(4f64.ln())) + term(0.0, 30.0) + term(1.0, 0.0);
+    assert_close(
+        loss_of(&learner, &GAUSSIAN_X, &GAUSSIAN_Y, 2),
+        (row0 + row1) / 2.0,
+        "heteroscedastic with a floor at 1",
+    );
+    // The floor's shape: never below it, the raw value far above it, f + 1 at the floor itself.
+    assert!((floored(-1e6, f) - f) > 0.0 && floored(-1e6, f) - f < 1e-5);
+    assert!((floored(40.0, f) - 40.0).abs() < 0.03);
+    assert!((floored(f, f) - (f + 1.0)).abs() < 1e-12);
 }
 
 #[test]
@@ -178,13 +215,13 @@ fn l2_counts_the_log_variance_head_too() {
     let log_var = 2f64.ln().powi(2) + 1.0 + 4f64.ln().powi(2) + 900.0;
     assert_close(
         loss_of(&with_l2, &GAUSSIAN_X, &GAUSSIAN_Y, 2) - loss_of(&plain, &GAUSSIAN_X, &GAUSSIAN_Y, 2),
-        f64::from(l2) * (TRUNK_WEIGHTS_SQUARED + head + log_var),
+        f64::from(l2) * (TRUNK_WEIGHTS_SQUARED + head + log_var) / 2.0,
         "L2 term with a log-variance head",
     );
 }
 
 #[test]
-fn concrete_regulariser_sums_the_weight_and_entropy_terms_of_every_dense_layer() {
+fn concrete_regulariser_sums_every_dense_layer_and_is_added_once_per_action_dim() {
     let (length_scale, n_total) = (0.5f32, 10usize);
     let dropout = DropoutConfig::Concrete {
         init_rate: 0.1,
@@ -211,9 +248,10 @@ fn concrete_regulariser_sums_the_weight_and_entropy_terms_of_every_dense_layer()
     let log_var = 2f64.ln().powi(2) + 1.0 + 4f64.ln().powi(2) + 900.0;
     let regulariser = layer(TRUNK_WEIGHTS_SQUARED, 0.1, 2.0) + layer(head, 0.2, 3.0) + layer(log_var, 0.3, 3.0);
     let data = loss_of(&plain, &GAUSSIAN_X, &GAUSSIAN_Y, n_total);
+    // The original adds the regulariser inside its sum over the 3 action dims.
     assert_close(
         loss_of(&learner, &GAUSSIAN_X, &GAUSSIAN_Y, n_total),
-        data + regulariser,
+        data + 3.0 * regulariser,
         "heteroscedastic loss plus the concrete regulariser",
     );
 }
@@ -255,6 +293,7 @@ fn gradient_clipping_bounds_each_parameter_tensor_before_adam() {
     config.head = HeadConfig::Gaussian {
         max_action: vec![1.0],
         loss: GaussianLoss::Mse,
+        log_var_floor: None,
     };
     config.dropout = DropoutConfig::None;
     config.training.l2 = 0.0;
@@ -306,4 +345,24 @@ fn gradient_clipping_bounds_each_parameter_tensor_before_adam() {
             clipped[i]
         );
     }
+}
+
+#[test]
+fn categorical_logits_start_standard_normal_and_the_other_layers_glorot() {
+    let learner = NetLearner::new(NetConfig::categorical(8, 4, vec![64, 64]), 3).unwrap();
+    let std = |p: &Param<Tensor<2>>| {
+        let v = values(p);
+        let mean = v.iter().map(|&x| f64::from(x)).sum::<f64>() / v.len() as f64;
+        (v.iter().map(|&x| (f64::from(x) - mean).powi(2)).sum::<f64>() / v.len() as f64).sqrt()
+    };
+    // The original's N(0, 1) logits kernel: 256 draws, their standard deviation near 1.
+    let head = std(&learner.model.head.weight);
+    assert!((0.85..1.15).contains(&head), "logits kernel std {head}");
+    // Glorot-uniform 64 x 64: limit sqrt(6 / 128), std limit / sqrt(3) = 0.125.
+    let hidden = std(&learner.model.trunk[1].weight);
+    assert!((0.11..0.14).contains(&hidden), "hidden kernel std {hidden}");
+    let gaussian = NetLearner::new(NetConfig::gaussian(8, vec![1.0; 4], vec![64]), 3).unwrap();
+    let head = std(&gaussian.model.head.weight);
+    // Glorot 64 x 4: limit sqrt(6 / 68) = 0.297, std 0.171.
+    assert!((0.14..0.2).contains(&head), "Gaussian head kernel std {head}");
 }

@@ -9,7 +9,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use il_core::SeededRng;
 use rand::RngExt;
 
-use crate::config::{DropoutConfig, NetParams, TrunkConfig, cnn_out_side};
+use crate::config::{DropoutConfig, HeadConfig, NetParams, TrunkConfig, cnn_out_side};
 
 /// A dense layer `x W + b`, with the logit of its own concrete-dropout rate when it has one.
 #[derive(Module, Debug)]
@@ -49,13 +49,32 @@ fn glorot(rng: &mut SeededRng, fan_in: usize, fan_out: usize, n: usize) -> Vec<f
     (0..n).map(|_| rng.random_range(-limit..limit)).collect()
 }
 
+/// Standard normal values (the original's init of the discrete logits kernel) drawn from `rng`.
+fn standard_normal(rng: &mut SeededRng, n: usize) -> Vec<f32> {
+    (0..n)
+        .map(|_| rng.sample::<f32, _>(rand_distr::StandardNormal))
+        .collect()
+}
+
+/// How a dense layer's kernel is drawn.
+#[derive(Clone, Copy)]
+enum Init {
+    /// Glorot-uniform (hidden layers, the Gaussian heads).
+    Glorot,
+    /// N(0, 1) (the categorical logits).
+    StandardNormal,
+}
+
 fn logit(p: f32) -> f32 {
     (p / (1.0 - p)).ln()
 }
 
 impl Dense {
-    fn new(rng: &mut SeededRng, input: usize, output: usize, p: Option<f32>, device: &Device) -> Self {
-        let w = glorot(rng, input, output, input * output);
+    fn new(rng: &mut SeededRng, input: usize, output: usize, p: Option<f32>, init: Init, device: &Device) -> Self {
+        let w = match init {
+            Init::Glorot => glorot(rng, input, output, input * output),
+            Init::StandardNormal => standard_normal(rng, input * output),
+        };
         Dense {
             weight: Param::from_data(TensorData::new(w, [input, output]), device),
             bias: Param::from_data(TensorData::new(vec![0.0f32; output], [1, output]), device),
@@ -125,8 +144,17 @@ pub(crate) struct Noise {
 pub(crate) struct Output {
     /// Logits (categorical) or pre-tanh means (Gaussian), `[rows, out]`.
     pub out: Tensor<2>,
-    /// Log-variances, `[rows, out]`, for a heteroscedastic head.
+    /// Log-variances, `[rows, out]`, for a heteroscedastic head (after the floor, if any).
     pub log_var: Option<Tensor<2>>,
+}
+
+/// The smoothly floored log-variance `f + (x + sqrt(x^2 + 4)) / 2`, `x = raw - f` (see
+/// `HeadConfig::Gaussian::log_var_floor`).
+pub(crate) fn soft_floor(raw: Tensor<2>, floor: f32) -> Tensor<2> {
+    let x = raw.sub_scalar(floor);
+    (x.clone() + x.square().add_scalar(4.0).sqrt())
+        .div_scalar(2.0)
+        .add_scalar(floor)
 }
 
 impl Net {
@@ -151,13 +179,17 @@ impl Net {
         }
         let mut trunk = Vec::new();
         for &h in params.hidden() {
-            trunk.push(Dense::new(rng, width, h, p0, device));
+            trunk.push(Dense::new(rng, width, h, p0, Init::Glorot, device));
             width = h;
         }
-        let head = Dense::new(rng, width, params.out_dim(), p0, device);
+        let head_init = match config.head {
+            HeadConfig::Categorical { .. } => Init::StandardNormal,
+            HeadConfig::Gaussian { .. } => Init::Glorot,
+        };
+        let head = Dense::new(rng, width, params.out_dim(), p0, head_init, device);
         let log_var = params
             .heteroscedastic()
-            .then(|| Dense::new(rng, width, params.out_dim(), p0, device));
+            .then(|| Dense::new(rng, width, params.out_dim(), p0, Init::Glorot, device));
         let mut net = Net {
             convs,
             trunk,
@@ -219,8 +251,8 @@ impl Net {
     }
 
     /// The dense part of the forward pass from features, with the dropout sites of `noise`
-    /// (empty sites: the deterministic net).
-    pub fn forward_dense(&self, mut x: Tensor<2>, noise: &Noise) -> Output {
+    /// (empty sites: the deterministic net) and the log-variance's floor.
+    pub fn forward_dense(&self, mut x: Tensor<2>, noise: &Noise, log_var_floor: Option<f32>) -> Output {
         let site = |i: usize| noise.sites.get(i).and_then(Option::as_ref);
         let t = noise.temperature;
         for (i, layer) in self.trunk.iter().enumerate() {
@@ -228,11 +260,17 @@ impl Net {
         }
         let n = self.trunk.len();
         let out = self.head.forward(x.clone(), site(n), t);
-        let log_var = self.log_var.as_ref().map(|l| l.forward(x, site(n + 1), t));
+        let log_var = self.log_var.as_ref().map(|l| {
+            let raw = l.forward(x, site(n + 1), t);
+            match log_var_floor {
+                Some(f) => soft_floor(raw, f),
+                None => raw,
+            }
+        });
         Output { out, log_var }
     }
 
-    /// `sum W^2` over every weight (dense and convolution), not the biases.
+    /// `sum W^2` over every weight (dense and convolution, heads included), not the biases.
     pub fn weights_squared(&self) -> Tensor<1> {
         let mut total = self.head.weight.val().square().sum();
         for d in self.trunk.iter().chain(self.log_var.iter()) {

@@ -12,7 +12,7 @@ use crate::error::NetsError;
 use crate::learner::NetLearner;
 
 /// First bytes of a saved learner.
-const MAGIC: &[u8; 8] = b"QENETS01";
+const MAGIC: &[u8; 8] = b"QENETS02";
 
 /// What is saved besides the tensors.
 #[derive(Serialize, Deserialize)]
@@ -21,6 +21,7 @@ struct Header {
     config: NetConfig,
     seed: u64,
     act_calls: u64,
+    eval_calls: u64,
     updates: u64,
 }
 
@@ -92,6 +93,7 @@ impl NetLearner {
             config: self.config().clone(),
             seed: self.seed,
             act_calls: self.act_calls,
+            eval_calls: self.eval_calls,
             updates: self.updates,
         };
         let header = serde_json::to_vec(&header).map_err(|e| bad(format!("cannot encode the header: {e}")))?;
@@ -153,6 +155,7 @@ impl NetLearner {
             .from_bytes(Bytes::from_bytes_vec(optim))
             .map_err(|e| bad(format!("bad optimiser state: {e:?}")))?;
         learner.act_calls = header.act_calls;
+        learner.eval_calls = header.eval_calls;
         learner.updates = header.updates;
         Ok(learner)
     }

@@ -1,61 +1,12 @@
 //! Behaviour of the net learners: fitting, heteroscedastic noise, concrete rates, committees,
 //! determinism, save/load, backends and bad input.
 
+mod common;
+
+use common::{accuracy, experiment_learner, rings, rng, set, small_categorical};
 use il_core::{Action, Committee, Driver, LabelledSet, Learner, Observation, Policy, SeededRng};
 use il_nets::{Backend, DropoutConfig, GaussianLoss, HeadConfig, NetConfig, NetLearner, NetsError, TrainConfig};
-use rand::{RngExt, SeedableRng};
-
-/// A learner of the thesis's experiments, as `data/experiments` defines it: the defaults of figure
-/// `figure`, with method `method`'s overrides when given.
-fn experiment_learner(figure: &str, method: Option<&str>) -> NetConfig {
-    serde_json::from_value(il_experiments::learner(figure, method).unwrap()).unwrap()
-}
-
-fn rng(seed: u64) -> SeededRng {
-    SeededRng::seed_from_u64(seed)
-}
-
-fn set(points: &[(Vec<f32>, Action)]) -> LabelledSet {
-    let mut l = LabelledSet::new();
-    for (x, a) in points {
-        l.push(Observation::vector(x.clone()), a.clone(), Driver::Learner, 0);
-    }
-    l
-}
-
-/// Two interleaved spirals-like rings: class by radius band, not linearly separable.
-fn rings(n: usize, seed: u64) -> Vec<(Vec<f32>, Action)> {
-    let mut r = rng(seed);
-    (0..n)
-        .map(|_| {
-            let x: f32 = r.random_range(-1.0..1.0);
-            let y: f32 = r.random_range(-1.0..1.0);
-            let rad = (x * x + y * y).sqrt();
-            let class = if rad < 0.45 {
-                0
-            } else if rad < 0.8 {
-                1
-            } else {
-                2
-            };
-            (vec![x, y], Action::Discrete(class))
-        })
-        .collect()
-}
-
-fn accuracy(learner: &mut NetLearner, data: &[(Vec<f32>, Action)]) -> f64 {
-    let hits = data
-        .iter()
-        .filter(|(x, a)| learner.act(&Observation::vector(x.clone())).unwrap() == *a)
-        .count();
-    hits as f64 / data.len() as f64
-}
-
-fn small_categorical() -> NetConfig {
-    let mut c = NetConfig::categorical(2, 3, vec![32, 32]);
-    c.training.learning_rate = 3e-3;
-    c
-}
+use rand::RngExt;
 
 #[test]
 fn categorical_fits_a_nonlinear_problem() {
@@ -82,7 +33,13 @@ fn categorical_fits_a_nonlinear_problem() {
         after > 0.9 && after > majority + 0.3,
         "held-out accuracy {after:.3} (before training {before:.3}, the most common class {majority:.3})"
     );
-    assert!(stats.loss.unwrap() < 0.4, "final loss {:?}", stats.loss);
+    // The loss is summed over each minibatch of 32, as the original's cross-entropy.
+    let per_row = stats.loss.unwrap() / 32.0;
+    assert!(
+        per_row < 0.2,
+        "final loss per row {per_row} ({:?} per minibatch)",
+        stats.loss
+    );
 }
 
 #[test]

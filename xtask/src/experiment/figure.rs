@@ -36,6 +36,15 @@ impl Metric {
         }
     }
 
+    /// The values the metric can take: a success rate lies in `[0, 1]`, a utility is not negative.
+    pub fn range(self) -> (f64, f64) {
+        match self {
+            Metric::EvalSuccess => (0.0, 1.0),
+            Metric::MeanUtility => (0.0, f64::INFINITY),
+            Metric::EvalReturn | Metric::TrainReturn => (f64::NEG_INFINITY, f64::INFINITY),
+        }
+    }
+
     /// How the metric reads in tables.
     pub fn describe(self) -> &'static str {
         match self {
@@ -146,6 +155,10 @@ pub struct Threshold {
     /// The thesis's numbers by method id; methods the thesis does not state are left out.
     #[serde(default)]
     pub thesis: BTreeMap<String, ThesisValue>,
+    /// What is known to cause a disagreement with the thesis, by method id, written after a run
+    /// found it; the report prints it next to a disagreeing verdict, or says that none was found.
+    #[serde(default)]
+    pub causes: BTreeMap<String, String>,
 }
 
 /// "Which method ends best": the thesis's ordering at the end of its runs, compared with ours.
@@ -161,21 +174,95 @@ pub struct FinalOrder {
     pub thesis: Vec<String>,
 }
 
-/// How `--quick` shrinks a figure.
+/// The named protocols every figure defines.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum ProtocolName {
+    /// The original code's protocol: its training (10 full epochs per update), evaluation after
+    /// every update, the thesis's query budgets, 5 seeds.
+    Thesis,
+    /// A cheaper protocol for a laptop that keeps every comparison fair: every method of a figure
+    /// trains, evaluates and stops by the same rule.
+    Budget,
+    /// A smoke test: few queries, seeds and evaluation episodes. Not a reproduction.
+    Quick,
+}
+
+impl ProtocolName {
+    /// The name on the command line and in folder names.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ProtocolName::Thesis => "thesis",
+            ProtocolName::Budget => "budget",
+            ProtocolName::Quick => "quick",
+        }
+    }
+}
+
+impl std::fmt::Display for ProtocolName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// One protocol of a figure: how many seeds, how long and how often evaluated. It changes every
+/// method of the figure by the same rule (only the query limit may differ by method, as the
+/// thesis's budgets do).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct QuickConfig {
-    /// Seeds per method.
+pub struct ProtocolConfig {
+    /// Seeds per method (seeds 0..n).
     pub seeds: usize,
-    /// Query limit of every run.
-    pub max_queries: u64,
-    /// Evaluation episodes (at most).
-    pub eval_episodes: usize,
     /// Episodes of the expert baseline.
     pub expert_episodes: usize,
+    /// The query limit of each method by id; `default` for the methods not named.
+    pub max_queries: BTreeMap<String, u64>,
+    /// Evaluation episodes of every method (absent: the figure's defaults).
+    #[serde(default)]
+    pub eval_episodes: Option<usize>,
+    /// Evaluate every this many updates, every method alike (absent: the figure's defaults).
+    #[serde(default)]
+    pub eval_every: Option<usize>,
+    /// Cap every update of every method at this many gradient steps (absent: the figure's
+    /// training, the original's full epochs).
+    #[serde(default)]
+    pub max_steps: Option<usize>,
     /// A cap on episode length (for long-episode games).
     #[serde(default)]
     pub max_episode_steps: Option<usize>,
+}
+
+impl ProtocolConfig {
+    /// The query limit of method `method`.
+    pub fn max_queries_of(&self, method: &str) -> Option<u64> {
+        self.max_queries
+            .get(method)
+            .or_else(|| self.max_queries.get("default"))
+            .copied()
+    }
+}
+
+/// The three protocols of a figure.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Protocols {
+    /// The original's protocol (the default of `reproduce-figures`).
+    pub thesis: ProtocolConfig,
+    /// The fair, cheaper one.
+    pub budget: ProtocolConfig,
+    /// The smoke test.
+    pub quick: ProtocolConfig,
+}
+
+impl Protocols {
+    /// The protocol named `name`.
+    pub fn get(&self, name: ProtocolName) -> &ProtocolConfig {
+        match name {
+            ProtocolName::Thesis => &self.thesis,
+            ProtocolName::Budget => &self.budget,
+            ProtocolName::Quick => &self.quick,
+        }
+    }
 }
 
 /// One thesis figure.
@@ -194,13 +281,14 @@ pub struct FigureConfig {
     pub methods: Vec<String>,
     /// The method the others are compared with (the thesis: DAgger).
     pub baseline: String,
+    /// Controls by method id: `{"uniform-concrete": "uncertainty"}` says that `uniform-concrete`
+    /// runs uniform selection with `uncertainty`'s learner, to separate the learner's effect from
+    /// the selector's. The check holds the two learners equal; the report says which is which.
+    #[serde(default)]
+    pub controls: BTreeMap<String, String>,
     /// What every method's run config starts from: `loop` and `learner`, which each method file
     /// patches with its `overrides` (see il-experiments).
     pub defaults: serde_json::Value,
-    /// Seeds per method (seeds 0..n).
-    pub seeds: usize,
-    /// Episodes of the expert baseline.
-    pub expert_episodes: usize,
     /// The plots.
     pub panels: Vec<Panel>,
     /// The report's "queries to reach" columns.
@@ -209,11 +297,12 @@ pub struct FigureConfig {
     /// The thesis's ordering of the methods at the end, where it gives one.
     #[serde(default)]
     pub final_order: Option<FinalOrder>,
-    /// How the default settings differ from the thesis's protocol, said in the report.
+    /// What the report should say about the figure's settings (choices the configs alone do not
+    /// explain).
     #[serde(default)]
     pub notes: Vec<String>,
-    /// The `--quick` settings.
-    pub quick: QuickConfig,
+    /// The `thesis`, `budget` and `quick` protocols.
+    pub protocols: Protocols,
     /// Whether a run without `--figure` includes this figure (default: yes).
     #[serde(default = "yes")]
     pub in_default_run: bool,
@@ -237,26 +326,6 @@ impl Check for FigureConfig {
     type Checked = ();
 
     fn check_at(&self, at: &FieldPath) -> Result<(), ConfigError> {
-        let at_least_one = |field: &str, value: usize| {
-            if value == 0 {
-                Err(at.field(field).error(0, "must be at least 1"))
-            } else {
-                Ok(())
-            }
-        };
-        at_least_one("seeds", self.seeds)?;
-        at_least_one("expert_episodes", self.expert_episodes)?;
-        let quick = at.field("quick");
-        for (field, value) in [
-            ("seeds", self.quick.seeds),
-            ("eval_episodes", self.quick.eval_episodes),
-            ("expert_episodes", self.quick.expert_episodes),
-            ("max_queries", self.quick.max_queries as usize),
-        ] {
-            if value == 0 {
-                return Err(quick.field(field).error(0, "must be at least 1"));
-            }
-        }
         if self.methods.is_empty() {
             return Err(at
                 .field("methods")
@@ -285,6 +354,39 @@ impl Check for FigureConfig {
             }
         };
         known(at.field("baseline"), &self.baseline)?;
+        for (control, of) in &self.controls {
+            known(at.field("controls").field(control), control)?;
+            known(at.field("controls").field(control), of)?;
+        }
+        for name in [ProtocolName::Thesis, ProtocolName::Budget, ProtocolName::Quick] {
+            let p = self.protocols.get(name);
+            let at = at.field("protocols").field(name.as_str());
+            for (field, value) in [
+                ("seeds", Some(p.seeds)),
+                ("expert_episodes", Some(p.expert_episodes)),
+                ("eval_every", p.eval_every),
+                ("max_steps", p.max_steps),
+                ("max_episode_steps", p.max_episode_steps),
+            ] {
+                if value == Some(0) {
+                    return Err(at.field(field).error(0, "must be at least 1"));
+                }
+            }
+            for (method, &queries) in &p.max_queries {
+                if method != "default" {
+                    known(at.field("max_queries").field(method), method)?;
+                }
+                if queries == 0 {
+                    return Err(at.field("max_queries").field(method).error(0, "must be at least 1"));
+                }
+            }
+            if let Some(method) = ids.iter().find(|m| p.max_queries_of(m).is_none()) {
+                return Err(at.field("max_queries").error(
+                    format!("{:?}", p.max_queries.keys().collect::<Vec<_>>()),
+                    format!("names no limit for method `{method}`: add it or a `default`"),
+                ));
+            }
+        }
         if let Some(order) = &self.final_order {
             for (i, method) in order.thesis.iter().enumerate() {
                 known(at.field("final_order").field("thesis").index(i), method)?;
@@ -305,6 +407,9 @@ impl Check for FigureConfig {
         for (i, t) in self.thresholds.iter().enumerate() {
             for method in t.thesis.keys() {
                 known(at.field("thresholds").index(i).field("thesis").field(method), method)?;
+            }
+            for method in t.causes.keys() {
+                known(at.field("thresholds").index(i).field("causes").field(method), method)?;
             }
         }
         Ok(())
@@ -354,15 +459,25 @@ impl Figure {
         Ok(Figure { config, runs })
     }
 
-    /// Applies `change` to every run config.
-    pub fn map_runs(&mut self, change: impl Fn(RunConfig) -> RunConfig) {
-        for (_, _, run) in &mut self.runs {
-            *run = change(run.clone());
+    /// Applies `change` to every run config, given its method id.
+    pub fn map_runs(&mut self, change: impl Fn(&str, RunConfig) -> RunConfig) {
+        for (method, _, run) in &mut self.runs {
+            *run = change(method, run.clone());
         }
     }
 
-    /// Checks every run config.
+    /// Checks every run config, and that each control has the learner of the method it controls.
     pub fn check(self) -> anyhow::Result<CheckedFigure> {
+        let learner = |id: &str| self.runs.iter().find(|(m, _, _)| m == id).map(|(_, _, r)| &r.learner);
+        for (control, of) in &self.config.controls {
+            if learner(control) != learner(of) {
+                anyhow::bail!(
+                    "figure `{}`: `controls.{control}`: the control's learner differs from `{of}`'s; a \
+                     control changes only the selector",
+                    self.config.id
+                );
+            }
+        }
         let runs = self
             .runs
             .into_iter()
@@ -422,7 +537,7 @@ mod tests {
         let mut c = lunar();
         c.methods.push("dagger.json".into());
         assert!(
-            error(&c).contains("`methods[5]`") && error(&c).contains("twice"),
+            error(&c).contains("`methods[4]`") && error(&c).contains("twice"),
             "{}",
             error(&c)
         );
@@ -430,8 +545,22 @@ mod tests {
         c.panels[1].smooth = 0;
         assert!(error(&c).contains("`panels[1].smooth` = 0"), "{}", error(&c));
         let mut c = lunar();
-        c.quick.seeds = 0;
-        assert!(error(&c).contains("`quick.seeds` = 0"), "{}", error(&c));
+        c.protocols.quick.seeds = 0;
+        assert!(error(&c).contains("`protocols.quick.seeds` = 0"), "{}", error(&c));
+        let mut c = lunar();
+        c.protocols.budget.max_queries.remove("default");
+        let e = error(&c);
+        assert!(
+            e.contains("`protocols.budget.max_queries`") && e.contains("`uniform`"),
+            "{e}"
+        );
+        let mut c = lunar();
+        c.protocols.thesis.max_queries.insert("dager".into(), 5);
+        assert!(
+            error(&c).contains("`protocols.thesis.max_queries.dager`"),
+            "{}",
+            error(&c)
+        );
         let mut c = lunar();
         c.thresholds[0]
             .thesis

@@ -11,7 +11,8 @@ mod fuzz_tests;
 mod run;
 
 pub use figure::{
-    CheckedFigure, Figure, FinalOrder, Level, Metric, Panel, QuickConfig, ThesisValue, Threshold, XAxis, figure_ids,
+    CheckedFigure, Figure, FinalOrder, Level, Metric, Panel, ProtocolConfig, ProtocolName, ThesisValue, Threshold,
+    XAxis, figure_ids,
 };
 pub use run::{CheckedRun, RunConfig};
 

@@ -10,7 +10,7 @@ use il_nets::{DropoutConfig, HeadConfig, NetConfig, NetLearner, NetParams};
 use il_select::{BoxedSelector, SelectorConfig};
 use serde::{Deserialize, Serialize};
 
-use super::QuickConfig;
+use super::ProtocolConfig;
 
 /// One run: an env, its built-in expert, a selector, the loop and the learner. This is what each
 /// run folder's `config.json` holds, fully merged.
@@ -54,20 +54,25 @@ impl RunConfig {
         crate::files::from_value(value).with_context(|| format!("{}: invalid config", path.display()))
     }
 
-    /// The same run, shrunk by a figure's quick settings.
-    pub fn quick(mut self, quick: &QuickConfig) -> RunConfig {
+    /// The same run under `protocol` as method `method`: its query limit, and the protocol's
+    /// evaluation, training cap and episode cap, which apply to every method alike.
+    pub fn with_protocol(mut self, protocol: &ProtocolConfig, method: &str) -> RunConfig {
         let l = &mut self.loop_config;
-        l.max_queries = Some(l.max_queries.map_or(quick.max_queries, |m| m.min(quick.max_queries)));
-        l.eval_episodes = l.eval_episodes.min(quick.eval_episodes);
-        if let Some(cap) = quick.max_episode_steps {
+        if let Some(q) = protocol.max_queries_of(method) {
+            l.max_queries = Some(q);
+        }
+        if let Some(e) = protocol.eval_episodes {
+            l.eval_episodes = e;
+        }
+        if let Some(e) = protocol.eval_every {
+            l.eval_every = e;
+        }
+        if let Some(cap) = protocol.max_episode_steps {
             l.max_episode_steps = Some(l.max_episode_steps.map_or(cap, |m| m.min(cap)));
         }
-        self
-    }
-
-    /// The same run with the original code's training: every update trains all its epochs.
-    pub fn original_training(mut self) -> RunConfig {
-        self.learner.training.max_steps = None;
+        if let Some(steps) = protocol.max_steps {
+            self.learner.training.max_steps = Some(steps);
+        }
         self
     }
 
@@ -251,9 +256,15 @@ mod tests {
         let (dagger, uniform) = (lunar("dagger"), lunar("uniform"));
         assert_eq!(dagger.env, "lunar-lander");
         assert_eq!(dagger.selector, SelectorConfig::All);
-        assert_eq!(dagger.loop_config.max_queries, Some(4000));
-        assert_eq!(dagger.learner.training.max_steps, None, "dagger.json's `null` override");
-        assert_eq!(uniform.learner.training.max_steps, Some(50), "the figure's default");
+        assert_eq!(
+            dagger.learner.act_passes, 0,
+            "dagger.json's override: classic DAgger acts deterministically"
+        );
+        assert_eq!(
+            uniform.learner.act_passes, 32,
+            "the figure's default: pool-mode roll-outs on 32 passes"
+        );
+        assert_eq!(uniform.learner.training.max_steps, None, "the original's full epochs");
         assert_eq!(dagger.learner.trunk, uniform.learner.trunk);
     }
 
@@ -316,18 +327,33 @@ mod tests {
     }
 
     #[test]
-    fn quick_runs_shrink_the_query_limit_and_evaluation() {
-        let quick = QuickConfig {
+    fn a_protocol_sets_the_query_limit_by_method_and_the_rest_for_every_method() {
+        let protocol = ProtocolConfig {
             seeds: 1,
-            max_queries: 50,
-            eval_episodes: 2,
             expert_episodes: 5,
+            max_queries: [("default".to_string(), 50), ("dagger".to_string(), 70)].into(),
+            eval_episodes: Some(2),
+            eval_every: Some(3),
+            max_steps: Some(7),
             max_episode_steps: Some(100),
         };
-        let q = lunar("uniform").quick(&quick);
-        assert_eq!(q.loop_config.max_queries, Some(50));
-        assert_eq!(q.loop_config.eval_episodes, 2);
-        assert_eq!(q.loop_config.max_episode_steps, Some(100));
-        assert_eq!(lunar("uniform").original_training().learner.training.max_steps, None);
+        for (method, queries) in [("uniform", 50), ("dagger", 70)] {
+            let q = lunar(method).with_protocol(&protocol, method);
+            assert_eq!(q.loop_config.max_queries, Some(queries));
+            assert_eq!(q.loop_config.eval_episodes, 2);
+            assert_eq!(q.loop_config.eval_every, 3);
+            assert_eq!(q.loop_config.max_episode_steps, Some(100));
+            assert_eq!(q.learner.training.max_steps, Some(7));
+        }
+        let bare = ProtocolConfig {
+            eval_episodes: None,
+            eval_every: None,
+            max_steps: None,
+            max_episode_steps: None,
+            ..protocol
+        };
+        let q = lunar("uniform").with_protocol(&bare, "uniform");
+        assert_eq!(q.learner.training.max_steps, None, "the figure's full epochs stay");
+        assert_eq!(q.loop_config.eval_every, lunar("uniform").loop_config.eval_every);
     }
 }

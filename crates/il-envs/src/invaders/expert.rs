@@ -320,10 +320,11 @@ mod tests {
         let (expert, expert_len) = mean_score(true, 24, 2000);
         let (random, random_len) = mean_score(false, 24, 2000);
         println!("expert {expert:.1} ({expert_len:.0} steps), random {random:.1} ({random_len:.0} steps)");
-        // Measured 2026-12-15: expert 6719.8, random 136.2 (49x).
+        // Measured 2026-12-15 with the original's sticky actions (p = 0.25): expert 4270.0,
+        // random 189.8 (22x); without them the expert scored 6719.8.
         assert!(
-            expert > 30.0 * random && expert > random + 4000.0,
-            "expert {expert} vs random {random} (measured 6719.8 vs 136.2)"
+            expert > 15.0 * random && expert > random + 3000.0,
+            "expert {expert} vs random {random} (measured 4270.0 vs 189.8)"
         );
         assert!(expert_len > random_len);
     }
@@ -337,10 +338,11 @@ mod tests {
         println!(
             "30 full episodes: expert {expert:.1} ({expert_len:.1} steps), random {random:.1} ({random_len:.1} steps)"
         );
-        // Measured 2026-12-15 on seeds 1000..1030: expert 13,549.7, random 148.7 (91x).
+        // Measured 2026-12-15 on seeds 1000..1030 with the original's sticky actions: expert
+        // 4477.5 (1502.6 steps), random 207.7 (402.4 steps), 22x; without them 13,549.7 vs 148.7.
         assert!(
-            expert > 50.0 * random,
-            "expert {expert} vs random {random} (measured 13,549.7 vs 148.7)"
+            expert > 15.0 * random,
+            "expert {expert} vs random {random} (measured 4477.5 vs 207.7)"
         );
     }
 }

@@ -38,6 +38,9 @@ pub(crate) const FRAME_SKIP: usize = 4;
 pub(crate) const STACK: usize = 4;
 /// Most no-op steps after a reset (drawn uniformly from `0..=NOOP_MAX`).
 pub(crate) const NOOP_MAX: u32 = 30;
+/// Probability that a frame repeats the previous frame's input instead of the agent's (the
+/// sticky actions of gym's `SpaceInvadersNoFrameskip-v0`, which the original code ran).
+pub const STICKY_ACTIONS: f64 = 0.25;
 /// Episode cap in agent steps (108,000 frames).
 pub(crate) const MAX_STEPS: usize = 27_000;
 /// The actions, in the Atari order.
@@ -61,6 +64,13 @@ pub struct Invaders {
     max_steps: usize,
     state: InvadersState,
     rng: SeededRng,
+    /// Probability of a sticky frame.
+    sticky: f64,
+    /// The draws of the sticky frames, a stream of its own so the game's randomness does not
+    /// depend on them.
+    sticky_rng: SeededRng,
+    /// The input of the last frame played (a sticky frame repeats it).
+    last_input: Input,
     /// The last two native frames of a step.
     native: [Vec<u8>; 2],
     preprocess: Preprocess,
@@ -124,6 +134,9 @@ impl Invaders {
             max_steps: MAX_STEPS,
             state: InvadersState::new(MYSTERY_GAP.start),
             rng: SeededRng::seed_from_u64(0),
+            sticky: STICKY_ACTIONS,
+            sticky_rng: SeededRng::seed_from_u64(0),
+            last_input: Input::from_action(0),
             native: [vec![0; WIDTH * HEIGHT], vec![0; WIDTH * HEIGHT]],
             preprocess: Preprocess::default(),
             stack: VecDeque::with_capacity(STACK + 1),
@@ -143,6 +156,24 @@ impl Invaders {
         }
         self.max_steps = max_steps;
         Ok(self)
+    }
+
+    /// Repeats the previous frame's input with probability `p` on every frame instead of the
+    /// default [`STICKY_ACTIONS`] (0: deterministic inputs, a deviation from the original's v0
+    /// env); fails outside `[0, 1]`.
+    pub fn with_sticky_actions(mut self, p: f64) -> Result<Self, EnvError> {
+        if !(0.0..=1.0).contains(&p) {
+            return Err(EnvError::Other(format!(
+                "invalid Invaders setting `sticky_actions` = {p}: a probability in [0, 1]"
+            )));
+        }
+        self.sticky = p;
+        Ok(self)
+    }
+
+    /// The probability of a sticky frame.
+    pub fn sticky_actions(&self) -> f64 {
+        self.sticky
     }
 
     /// What the learner observes.
@@ -174,6 +205,9 @@ impl Invaders {
         let mut points = 0;
         let mut drawn = [false; 2];
         for i in 0..FRAME_SKIP {
+            let sticks = self.sticky > 0.0 && self.sticky_rng.random::<f64>() < self.sticky;
+            let input = if sticks { self.last_input } else { input };
+            self.last_input = input;
             points += self.state.tick(input, &mut self.rng);
             let slot = i + 2 >= FRAME_SKIP;
             if self.kind == ObsKind::Pixels && (slot || self.state.game_over) {
@@ -287,6 +321,8 @@ impl Env for Invaders {
 
     fn reset(&mut self, seed: u64) -> Result<Reset, EnvError> {
         self.rng = SeededRng::seed_from_u64(seed);
+        self.sticky_rng = SeededRng::seed_from_u64(seed ^ 0x5_71C4);
+        self.last_input = Input::from_action(0);
         self.noops = self.rng.random_range(0..=NOOP_MAX);
         let mystery = self.rng.random_range(MYSTERY_GAP);
         self.state = InvadersState::new(mystery);

@@ -388,7 +388,7 @@ fn trajectory_hash(kind: ObsKind) -> u64 {
 
 #[test]
 fn the_same_seed_gives_a_bit_identical_trajectory() {
-    const GOLDEN: [u64; 2] = [0xee9b_1c99_6cf4_2d86, 0x710d_f550_c53b_1355];
+    const GOLDEN: [u64; 2] = [0xc25f_9a7c_0b3d_f05a, 0xa75b_c49e_67f1_fe2a];
     let got = [trajectory_hash(ObsKind::Pixels), trajectory_hash(ObsKind::State)];
     assert_eq!(
         got,
@@ -400,4 +400,43 @@ fn the_same_seed_gives_a_bit_identical_trajectory() {
         "the Invaders trajectories changed (new hashes {got:#x?}); if the change is intended, set GOLDEN in \
          crates/il-envs/src/invaders/tests.rs to the new hashes"
     );
+}
+
+/// Mean cannon movement of one RIGHT step right after a reset (the last frame's input is a
+/// no-op) with sticky probability `p`, over the seeds below `seeds` where the cannon moves on all
+/// 4 frames without stickiness (it is in play and away from the walls).
+fn first_right_step(p: f64, seeds: u64) -> f64 {
+    let moved = |env: &mut Invaders, seed: u64| {
+        env.reset(seed).unwrap();
+        let x0 = env.state().cannon_x;
+        env.step(&Action::Discrete(2)).unwrap();
+        env.state().cannon_x - x0
+    };
+    let mut plain = Invaders::state_features().with_sticky_actions(0.0).unwrap();
+    let mut sticky = Invaders::state_features().with_sticky_actions(p).unwrap();
+    let counted: Vec<i32> = (0..seeds)
+        .filter(|&seed| moved(&mut plain, seed) == 4)
+        .map(|seed| moved(&mut sticky, seed))
+        .collect();
+    assert!(
+        counted.len() as u64 > seeds / 2,
+        "{} of {seeds} seeds counted",
+        counted.len()
+    );
+    f64::from(counted.iter().sum::<i32>()) / counted.len() as f64
+}
+
+#[test]
+fn sticky_frames_repeat_the_previous_input_with_probability_a_quarter() {
+    // The cannon moves 1 pixel per frame it is told to. A frame is sticky with probability p and
+    // then repeats the previous frame's input, so frame j of the first RIGHT step after the
+    // reset's no-ops still plays NOOP with probability p^j: the expected movement over the 4
+    // frames is 4 - (p + p^2 + p^3 + p^4), 3.668 for the original's p = 0.25.
+    assert_eq!(Invaders::state_features().sticky_actions(), STICKY_ACTIONS);
+    assert_eq!(first_right_step(1.0, 50), 0.0);
+    let p: f64 = STICKY_ACTIONS;
+    let want = 4.0 - (p + p * p + p.powi(3) + p.powi(4));
+    let got = first_right_step(p, 4000);
+    assert!((got - want).abs() < 0.04, "mean movement {got:.3}, expected {want:.3}");
+    assert!(Invaders::state_features().with_sticky_actions(1.5).is_err());
 }

@@ -1,0 +1,272 @@
+//! "Deviations from the original": every way a figure's runs differ from the original code and the
+//! thesis, generated from the run configs, the protocol and the code's options, never typed per
+//! report.
+//!
+//! Three sources: what this project substitutes for the original's environments and experts (a
+//! fact of each registered env), the options whose value differs from the original's behaviour
+//! (read from each run config), and every setting in which the chosen protocol's configs differ
+//! from the `thesis` protocol's (which follows the original code).
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+use serde_json::Value;
+
+use crate::experiment::{CheckedFigure, Figure, ProtocolName, experiments_dir};
+
+/// One difference from the original.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Deviation {
+    /// What differs, e.g. `environment` or `learner.head.log_var_floor`.
+    pub what: String,
+    /// The original's behaviour (for a protocol setting: the `thesis` protocol's value).
+    pub original: String,
+    /// Ours.
+    pub ours: String,
+    /// The methods it concerns (`all` for every method of the figure).
+    pub methods: String,
+    /// Why, where there is a reason.
+    pub why: String,
+}
+
+/// The substitutes for the original's environment and expert of registered env `env`.
+fn substitutes(env: &str) -> Vec<Deviation> {
+    let d = |what: &str, original: &str, ours: &str, why: &str| Deviation {
+        what: what.into(),
+        original: original.into(),
+        ours: ours.into(),
+        methods: "all".into(),
+        why: why.into(),
+    };
+    match env {
+        "lunar-lander" | "lunar-lander-continuous" => vec![
+            d(
+                "environment",
+                "Gymnasium LunarLander on Box2D",
+                "a port of LunarLander to rapier2d (il-envs)",
+                "no Box2D binding; the port follows the spec formula by formula, its touchdown and \
+                 settling differ (the heuristic's mean return is about 20 lower over 1000 seeds)",
+            ),
+            d(
+                "expert",
+                "Gymnasium's LunarLander heuristic",
+                "the same heuristic, ported",
+                "",
+            ),
+        ],
+        "fetch-reach" | "fetch-push" | "fetch-pick-and-place" => vec![
+            d(
+                "environment",
+                "Gymnasium-Robotics Fetch on MuJoCo",
+                "a Fetch port on rapier3d (il-envs)",
+                "no MuJoCo; contact with the table and block differs (see il-envs' README)",
+            ),
+            d(
+                "expert",
+                "DDPG + HER policies trained by the author",
+                "scripted controllers (il-envs)",
+                "the trained policies are not published; scripted labels are exact (gripper exactly \
+                 +-1), which the heteroscedastic learner's log-variance floor accounts for",
+            ),
+        ],
+        "invaders" | "invaders-state" => {
+            let mut v = vec![
+                d(
+                    "environment",
+                    "Atari 2600 Space Invaders (gym SpaceInvadersNoFrameskip-v0)",
+                    "a Space Invaders game of our own with the Atari interface, sticky actions 0.25",
+                    "no emulator or ROM; scores are not comparable with Atari's, only orderings",
+                ),
+                d(
+                    "expert",
+                    "a PPO agent (2,486 on Atari)",
+                    "a scripted player reading the game state",
+                    "the trained agent is not published",
+                ),
+            ];
+            if env == "invaders-state" {
+                v.push(d(
+                    "observation and learner",
+                    "84x84x4 frames, Nature-CNN learner",
+                    "55 state features, 3 x 256 MLP learner",
+                    "the CNN committee is too slow on a 2-core CPU; `--figure invaders-pixels` runs \
+                     the pixel version",
+                ));
+            }
+            v
+        }
+        _ => Vec::new(),
+    }
+}
+
+/// The options of one run config whose values differ from the original code's behaviour.
+fn options(config: &Value) -> Vec<(String, String, String, String)> {
+    let mut out = Vec::new();
+    let head = &config["learner"]["head"];
+    if head["loss"] == "heteroscedastic"
+        && let Some(floor) = head["log_var_floor"].as_f64()
+    {
+        out.push((
+            "learner.head.log_var_floor".into(),
+            "unbounded log-variance".into(),
+            format!("smoothly floored at {floor}"),
+            "exact expert labels drive an unbounded log-variance to overflow (NaN losses); the \
+             smooth floor keeps its gradient"
+                .into(),
+        ));
+    }
+    if config["selector"]["name"] == "uniform" {
+        out.push((
+            "selector uniform".into(),
+            "samples B pool states with replacement".into(),
+            "without replacement".into(),
+            "the thesis text describes a sample without replacement".into(),
+        ));
+    }
+    if config["selector"]["name"] == "density" {
+        out.push((
+            "selector density".into(),
+            "densities over all visited states, utilities over learner-driven ones".into(),
+            "both over the learner-driven states".into(),
+            "keeps the two aligned".into(),
+        ));
+    }
+    out
+}
+
+/// Flattens a JSON value to `path = value` pairs.
+fn flatten(prefix: &str, v: &Value, out: &mut BTreeMap<String, String>) {
+    match v {
+        Value::Object(map) => {
+            for (k, v) in map {
+                let path = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                flatten(&path, v, out);
+            }
+        }
+        other => {
+            out.insert(prefix.to_string(), other.to_string());
+        }
+    }
+}
+
+/// A run config as JSON, through the text so f32 settings read as written.
+fn as_json(run: &crate::experiment::CheckedRun) -> anyhow::Result<Value> {
+    Ok(serde_json::from_str(&serde_json::to_string(run.config())?)?)
+}
+
+/// Every deviation of `figure`'s runs under `protocol` with `seeds` seeds per method.
+pub fn of_figure(figure: &CheckedFigure, protocol: ProtocolName, seeds: usize) -> anyhow::Result<Vec<Deviation>> {
+    let mut out = substitutes(&figure.config.env);
+    let configs = figure.runs.iter().map(as_json).collect::<anyhow::Result<Vec<_>>>()?;
+    // Options, merged over the methods that use them.
+    let mut by_option: BTreeMap<(String, String, String, String), Vec<String>> = BTreeMap::new();
+    for (run, config) in figure.runs.iter().zip(&configs) {
+        for option in options(config) {
+            by_option.entry(option).or_default().push(run.method().to_string());
+        }
+    }
+    for ((what, original, ours, why), methods) in by_option {
+        out.push(Deviation {
+            what,
+            original,
+            ours,
+            methods: methods.join(", "),
+            why,
+        });
+    }
+    // The protocol against the thesis protocol.
+    let thesis = figure.config.protocols.get(ProtocolName::Thesis);
+    if protocol != ProtocolName::Thesis || seeds != thesis.seeds {
+        if seeds != thesis.seeds {
+            out.push(Deviation {
+                what: "seeds per method".into(),
+                original: thesis.seeds.to_string(),
+                ours: seeds.to_string(),
+                methods: "all".into(),
+                why: format!("the `{protocol}` protocol"),
+            });
+        }
+        let mut reference = Figure::read(&experiments_dir().join(&figure.config.id))?;
+        reference.map_runs(|method, c| c.with_protocol(thesis, method));
+        for (run, config) in figure.runs.iter().zip(&configs) {
+            let Some((_, _, theirs)) = reference.runs.iter().find(|(m, _, _)| m == run.method()) else {
+                continue;
+            };
+            let theirs: Value = serde_json::from_str(&serde_json::to_string(theirs)?)?;
+            let (mut a, mut b) = (BTreeMap::new(), BTreeMap::new());
+            flatten("", &theirs, &mut a);
+            flatten("", config, &mut b);
+            let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+            for k in keys {
+                let (x, y) = (a.get(k), b.get(k));
+                if x != y {
+                    let show = |v: Option<&String>| v.cloned().unwrap_or_else(|| "(absent)".into());
+                    let what = k.clone();
+                    let (original, ours) = (show(x), show(y));
+                    if let Some(d) = out
+                        .iter_mut()
+                        .find(|d| d.what == what && d.original == original && d.ours == ours)
+                    {
+                        d.methods = format!("{}, {}", d.methods, run.method());
+                    } else {
+                        out.push(Deviation {
+                            what,
+                            original,
+                            ours,
+                            methods: run.method().to_string(),
+                            why: format!("the `{protocol}` protocol"),
+                        });
+                    }
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plan::{Plan, PlanArgs};
+
+    fn plan(protocol: ProtocolName, figure: &str) -> Plan {
+        Plan::new(&PlanArgs {
+            figures: vec![figure.into()],
+            seeds: None,
+            protocol,
+            quick: false,
+            out: None,
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn the_thesis_protocol_lists_only_substitutes_and_options() {
+        let p = plan(ProtocolName::Thesis, "fetch-pick-and-place");
+        let d = of_figure(&p.figures[0], ProtocolName::Thesis, 5).unwrap();
+        let whats: Vec<&str> = d.iter().map(|d| d.what.as_str()).collect();
+        assert!(whats.contains(&"environment") && whats.contains(&"expert"), "{whats:?}");
+        let floor = d.iter().find(|d| d.what == "learner.head.log_var_floor").unwrap();
+        assert_eq!(floor.methods, "uncertainty, uncertainty-density, uniform-concrete");
+        assert!(
+            !whats.iter().any(|w| w.starts_with("loop.") || w.starts_with("seeds")),
+            "{whats:?}"
+        );
+    }
+
+    #[test]
+    fn a_cheaper_protocol_lists_every_setting_it_changes() {
+        let p = plan(ProtocolName::Quick, "lunar-lander");
+        let d = of_figure(&p.figures[0], ProtocolName::Quick, 1).unwrap();
+        let find = |what: &str| d.iter().find(|d| d.what == what);
+        assert_eq!(find("seeds per method").unwrap().ours, "1");
+        let steps = find("learner.training.max_steps").expect("quick caps the training");
+        assert_eq!(steps.ours, "10");
+        assert_eq!(steps.methods, "dagger, uniform, qbc, qbc-density");
+        assert!(d.iter().any(|d| d.what == "loop.max_queries"), "{d:#?}");
+    }
+}
