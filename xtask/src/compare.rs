@@ -1,6 +1,6 @@
 //! The comparison with the thesis, as data: where each method's curve crosses a level, the
 //! verdict against the thesis's number, QE-DAgger against the baseline method, the final
-//! ordering, and how the methods' configs differ. `report.rs` turns these into Markdown.
+//! ordering, and how the methods' configs differ. `report/` turns these into Markdown and JSON.
 
 use il_core::IterationRecord;
 

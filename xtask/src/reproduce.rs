@@ -216,6 +216,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let started_unix = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
+    let commit = crate::commit();
     // The invocation's line is rewritten after every finished run, so a kill loses little of it.
     let log = |failed: usize| {
         plan.results.log_invocation(&Invocation {
@@ -226,6 +227,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             failed,
             shard: args.shard.clone(),
             pid: std::process::id(),
+            commit: Some(commit.clone()),
         })
     };
     eprintln!(

@@ -140,6 +140,9 @@ pub struct Invocation {
     /// Its process id (with `started_unix`, it names the invocation's file).
     #[serde(default)]
     pub pid: u32,
+    /// The commit its code was built from (`-dirty` with uncommitted changes).
+    #[serde(default)]
+    pub commit: Option<String>,
 }
 
 /// What `done.json` says about a finished run.

@@ -173,7 +173,7 @@ fn report_without_times(out: &Path) -> String {
     std::fs::read_to_string(out.join("REPRODUCTION.md"))
         .unwrap()
         .lines()
-        .filter(|l| !l.contains("wall time") && !l.contains("compute time"))
+        .filter(|l| !l.contains("wall time") && !l.contains("compute time") && !l.contains("ran at commit"))
         .map(|l| match l.strip_suffix(" s |").and_then(|r| r.rsplit_once("| ")) {
             Some((rest, seconds)) if seconds.chars().all(|c| c.is_ascii_digit()) => format!("{rest}|"),
             _ => l.to_string(),

@@ -8,12 +8,11 @@
 mod figure;
 #[cfg(test)]
 mod fuzz_tests;
+mod protocol;
 mod run;
 
-pub use figure::{
-    CheckedFigure, Figure, FinalOrder, Level, Metric, Panel, ProtocolConfig, ProtocolName, ThesisValue, Threshold,
-    XAxis, figure_ids,
-};
+pub use figure::{CheckedFigure, Figure, FinalOrder, Level, Metric, Panel, ThesisValue, Threshold, XAxis, figure_ids};
+pub use protocol::{ProtocolConfig, ProtocolName, Protocols};
 pub use run::{CheckedRun, RunConfig};
 
 /// The folder of the experiment files.

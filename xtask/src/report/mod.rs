@@ -1,22 +1,24 @@
-//! The generated reproduction report (`REPRODUCTION.md`) and its SVGs, from the results folder:
-//! Markdown for the curves, the comparisons of `compare.rs`, and where the results disagree.
+//! The generated reproduction report (`REPRODUCTION.md` and `reproduction.json`) and its SVGs,
+//! from the results folder: the header, one section per figure (its tables in `tables.rs`) and the
+//! summary of where the results disagree.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 
-use crate::compare::{
-    MethodRuns, Reach, Verdict, against_baseline, differences, final_ranking, level_value, reach, verdict,
-};
-use crate::curves::{Band, band, mean_ci, series};
-use crate::deviations::{self, Deviation};
+use crate::compare::{MethodRuns, level_value};
+use crate::curves::{Band, band, series};
+use crate::deviations;
 use crate::experiment::ProtocolName;
-use crate::experiment::{CheckedFigure, FinalOrder, Metric, Panel, ThesisValue, Threshold, XAxis};
+use crate::experiment::{CheckedFigure, Metric, Panel, XAxis};
 use crate::files::write_atomically;
+
+mod tables;
 use crate::plan::Plan;
 use crate::plot::{self, Curve, Line, PanelPlot};
 use crate::results::{ExpertBaseline, Results};
+use tables::{deviations_table, differences_table, endings_table, final_order, interval, threshold_table};
 
 fn load_method(results: &Results, figure: &CheckedFigure, run: usize, seeds: usize) -> anyhow::Result<MethodRuns> {
     let r = &figure.runs[run];
@@ -54,43 +56,8 @@ fn x_label(x: XAxis) -> &'static str {
     }
 }
 
-fn fmt_q(q: f64) -> String {
+pub(super) fn fmt_q(q: f64) -> String {
     format!("{:.0}", q)
-}
-
-fn per_seed_cell(r: &Reach) -> String {
-    let reached: Vec<f64> = r.per_seed.iter().flatten().copied().collect();
-    if reached.is_empty() {
-        return format!("not reached (0/{})", r.per_seed.len());
-    }
-    let (m, h) = mean_ci(&reached);
-    if reached.len() > 1 {
-        format!("{} ± {} ({}/{})", fmt_q(m), fmt_q(h), reached.len(), r.per_seed.len())
-    } else {
-        format!("{} ({}/{})", fmt_q(m), reached.len(), r.per_seed.len())
-    }
-}
-
-fn thesis_cell(t: Option<&ThesisValue>) -> String {
-    match t {
-        None => "not stated".into(),
-        Some(ThesisValue::Reached { queries }) => format!("~{}", fmt_q(*queries)),
-        Some(ThesisValue::NotReached { not_reached_by }) => format!("not reached by {}", fmt_q(*not_reached_by)),
-    }
-}
-
-/// How a verdict reads in the table.
-fn verdict_cell(v: Verdict) -> String {
-    match v {
-        Verdict::NotStated => "—".into(),
-        Verdict::Agrees { ratio } => format!("agrees ({ratio:.2}× the thesis)"),
-        Verdict::Fewer { ratio } => format!("**disagrees**: {ratio:.2}× the thesis's queries (fewer)"),
-        Verdict::More { ratio } => format!("**disagrees**: {ratio:.2}× the thesis's queries (more)"),
-        Verdict::TooShort { ran_to } => format!("not comparable: our runs stop at {} queries", fmt_q(ran_to)),
-        Verdict::NotReached { ran_to } => format!("**disagrees**: not reached within {} queries", fmt_q(ran_to)),
-        Verdict::ReachedAgainstThesis { at } => format!("**disagrees**: reached at {} queries", fmt_q(at)),
-        Verdict::AgreesNotReached => "agrees (not reached)".into(),
-    }
 }
 
 fn machine() -> String {
@@ -119,34 +86,6 @@ fn machine() -> String {
     format!("{cpu}, {cores} cores, {mem}, {}", std::env::consts::OS)
 }
 
-/// The commit the code ran at, `-dirty` when tracked files outside `docs/` (which this report
-/// rewrites) have changes.
-fn commit() -> String {
-    let git = |args: &[&str]| {
-        std::process::Command::new("git")
-            .args(args)
-            .current_dir(crate::project_root())
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-    };
-    let Some(hash) = git(&["rev-parse", "--short", "HEAD"]) else {
-        return "unknown".into();
-    };
-    match git(&[
-        "status",
-        "--porcelain",
-        "--untracked-files=no",
-        "--",
-        ".",
-        ":(exclude)docs",
-    ]) {
-        Some(changes) if changes.is_empty() => hash,
-        _ => format!("{hash}-dirty"),
-    }
-}
-
 fn hours(seconds: f64) -> String {
     if seconds >= 3600.0 {
         format!("{:.2} h", seconds / 3600.0)
@@ -164,6 +103,8 @@ fn draw_panel(
 ) -> anyhow::Result<bool> {
     let bands: Vec<(String, Band)> = methods
         .iter()
+        // A reference's roll-outs are driven by the expert: their returns are the expert's.
+        .filter(|m| !(panel.metric == Metric::TrainReturn && figure.config.references.contains_key(&m.method)))
         .filter_map(|m| {
             let seeds: Vec<_> = m
                 .records
@@ -198,230 +139,6 @@ fn draw_panel(
         path,
     )?;
     Ok(true)
-}
-
-/// "How the methods differ": every setting in which a method's run config differs from another's.
-fn differences_table(out: &mut String, figure: &CheckedFigure) -> anyhow::Result<()> {
-    let configs = figure
-        .runs
-        .iter()
-        // Through the text, so that f32 settings read as written (0.05, not 0.05000000074505806).
-        .map(|r| serde_json::to_string(r.config()).and_then(|t| serde_json::from_str(&t)))
-        .collect::<Result<Vec<serde_json::Value>, _>>()?;
-    let rows = differences(&configs);
-    if rows.is_empty() {
-        return Ok(());
-    }
-    out.push_str("How the methods differ (every setting in which their run configs differ):\n\n| setting |");
-    for r in &figure.runs {
-        let _ = write!(out, " {} |", r.config().label);
-    }
-    out.push_str("\n| --- |");
-    out.push_str(&" --- |".repeat(figure.runs.len()));
-    out.push('\n');
-    for (path, values) in rows {
-        let _ = writeln!(
-            out,
-            "| `{path}` | {} |",
-            values.iter().map(|v| format!("`{v}`")).collect::<Vec<_>>().join(" | ")
-        );
-    }
-    out.push('\n');
-    Ok(())
-}
-
-fn threshold_table(
-    out: &mut String,
-    t: &Threshold,
-    figure: &CheckedFigure,
-    methods: &[MethodRuns],
-    expert: &ExpertBaseline,
-    json: &mut Vec<serde_json::Value>,
-) -> Vec<String> {
-    let mut disagreements = Vec::new();
-    let Some(level) = level_value(&t.level, t.metric, expert) else {
-        return disagreements;
-    };
-    let _ = writeln!(
-        out,
-        "\nExpert queries to reach **{}** ({} ≥ {level:.3}):\n",
-        t.label,
-        t.metric.describe()
-    );
-    out.push_str("| method | mean curve | per seed: mean ± 95% CI (seeds that reached) | thesis | verdict |\n");
-    out.push_str("| --- | --- | --- | --- | --- |\n");
-    let reaches: Vec<Reach> = methods.iter().map(|m| reach(m, t.metric, level)).collect();
-    for (m, r) in methods.iter().zip(&reaches) {
-        let ran_to = m.common_queries();
-        let thesis = t.thesis.get(&m.method);
-        let v = verdict(r.mean_curve, ran_to, thesis);
-        let mut cell = verdict_cell(v);
-        let cause = v.disagrees().then(|| {
-            t.causes
-                .get(&m.method)
-                .cloned()
-                .unwrap_or_else(|| "none found".to_string())
-        });
-        if let Some(c) = &cause {
-            let _ = write!(cell, "; cause: {c}");
-            disagreements.push(format!("{} — {}: {}", m.label, t.label, cell.replace("**", "")));
-        }
-        let _ = writeln!(
-            out,
-            "| {} | {} | {} | {} | {} |",
-            method_label(figure, m),
-            r.mean_curve
-                .map_or_else(|| format!("not reached by {}", fmt_q(ran_to)), fmt_q),
-            per_seed_cell(r),
-            thesis_cell(thesis),
-            cell
-        );
-        json.push(serde_json::json!({
-            "threshold": t.label,
-            "metric": t.metric,
-            "level": level,
-            "method": m.method,
-            "ran_to_queries": ran_to,
-            "mean_curve_queries": r.mean_curve,
-            "per_seed_queries": r.per_seed,
-            "thesis": thesis,
-            "verdict": verdict_cell(v).replace("**", ""),
-            "disagrees": v.disagrees(),
-            "cause": cause,
-        }));
-    }
-    // The thesis's central claim: every QE-DAgger variant needs fewer queries than the baseline.
-    if let Some(k) = methods.iter().position(|m| m.method == figure.config.baseline) {
-        let count = against_baseline(&reaches, k);
-        let others = methods.len() - 1;
-        let _ = writeln!(
-            out,
-            "\nQE-DAgger against {}, to reach {}: {} of {others} variants needed fewer queries, {} needed \
-             more or did not reach it, {} undecided (neither reached it within these runs). The thesis: \
-             every variant needed fewer.",
-            methods[k].label, t.label, count.fewer, count.more, count.open,
-        );
-        if count.more > 0 {
-            disagreements.push(format!(
-                "{}: {} of {others} QE-DAgger variants did not need fewer queries than {}",
-                t.label, count.more, methods[k].label
-            ));
-        }
-    }
-    disagreements
-}
-
-/// A method's label, marked when it is a control.
-fn method_label(figure: &CheckedFigure, m: &MethodRuns) -> String {
-    match figure.config.controls.get(&m.method) {
-        Some(of) => format!("{} *(control of `{of}`: its learner, uniform selection)*", m.label),
-        None => m.label.clone(),
-    }
-}
-
-/// The deviations table of a figure.
-fn deviations_table(out: &mut String, deviations: &[Deviation]) {
-    out.push_str("Deviations from the original (generated from the configs, the protocol and the code's options):\n\n");
-    out.push_str("| what | original | ours | methods | why |\n| --- | --- | --- | --- | --- |\n");
-    for d in deviations {
-        let _ = writeln!(
-            out,
-            "| {} | {} | {} | {} | {} |",
-            d.what,
-            d.original,
-            d.ours,
-            d.methods,
-            if d.why.is_empty() { "—" } else { &d.why }
-        );
-    }
-    out.push('\n');
-}
-
-/// The methods' ordering at the end against the thesis's; the disagreement, if any.
-fn final_order(out: &mut String, order: &FinalOrder, methods: &[MethodRuns]) -> Option<String> {
-    let ranking = final_ranking(order, methods);
-    let label = |id: &str| {
-        methods
-            .iter()
-            .find(|m| m.method == id)
-            .map_or(id.to_string(), |m| m.label.clone())
-    };
-    let thesis = order.thesis.iter().map(|id| label(id)).collect::<Vec<_>>().join(" > ");
-    let _ = writeln!(
-        out,
-        "\nAt the end of the runs ({}, mean of each seed's last {} points): {}. The thesis, at the end of its runs: {}. {}\n",
-        order.metric.describe(),
-        order.last,
-        ranking
-            .ours
-            .iter()
-            .map(|(_, l, v)| format!("{l} {v:.1}"))
-            .collect::<Vec<_>>()
-            .join(" > "),
-        thesis,
-        if ranking.agrees {
-            "The orderings agree."
-        } else {
-            "**The orderings disagree.**"
-        }
-    );
-    (!ranking.agrees).then(|| {
-        format!(
-            "the methods end in the order {} (the thesis: {thesis})",
-            ranking
-                .our_order
-                .iter()
-                .map(|id| label(id))
-                .collect::<Vec<_>>()
-                .join(" > "),
-        )
-    })
-}
-
-/// Mean and 95% half-width of `values`, as JSON (null when empty).
-fn interval(values: &[f64]) -> serde_json::Value {
-    if values.is_empty() {
-        return serde_json::Value::Null;
-    }
-    let (mean, half_width) = mean_ci(values);
-    serde_json::json!({"mean": mean, "ci95": half_width, "seeds": values.len()})
-}
-
-/// "Where each method ended": the last evaluation of each method.
-fn endings_table(out: &mut String, methods: &[MethodRuns]) {
-    out.push_str("\nWhere each method ended (last evaluation, mean ± 95% CI over seeds):\n\n");
-    out.push_str("| method | queries | reward | success | wall time per run |\n| --- | --- | --- | --- | --- |\n");
-    let cell = |v: &[f64], scale: f64| {
-        if v.is_empty() {
-            "—".to_string()
-        } else {
-            let (a, h) = mean_ci(v);
-            if v.len() > 1 {
-                format!("{:.1} ± {:.1}", a * scale, h * scale)
-            } else {
-                format!("{:.1}", a * scale)
-            }
-        }
-    };
-    for m in methods {
-        let rewards: Vec<f64> = m.summaries.iter().filter_map(|s| s.final_eval_return).collect();
-        let successes: Vec<f64> = m.summaries.iter().filter_map(|s| s.final_eval_success).collect();
-        let queries: Vec<f64> = m.summaries.iter().map(|s| s.total_queries as f64).collect();
-        let walls: Vec<f64> = m.summaries.iter().map(|s| s.wall_seconds).collect();
-        let _ = writeln!(
-            out,
-            "| {} | {:.0} | {} | {} | {:.0} s |",
-            m.label,
-            mean_ci(&queries).0,
-            cell(&rewards, 1.0),
-            if successes.is_empty() {
-                "—".into()
-            } else {
-                cell(&successes, 100.0) + "%"
-            },
-            mean_ci(&walls).0
-        );
-    }
 }
 
 /// One figure's section, and its line in the summary table.
@@ -485,7 +202,7 @@ fn figure_section(plan: &Plan, figure: &CheckedFigure, seeds: usize, figures_dir
     }
     let name = format!("{} ({})", figure.config.title, figure.config.thesis_figure);
     let compared = !figure.config.thresholds.is_empty() || figure.config.final_order.is_some();
-    let setting = format!("`{protocol}`, {seeds} seeds");
+    let setting = format!("`{protocol}`, {seeds} seed{}", if seeds == 1 { "" } else { "s" });
     let summary = if !compared {
         format!("| {name} | {setting} | not compared: the thesis gives no number for it |\n")
     } else if disagreements.is_empty() {
@@ -509,6 +226,7 @@ fn figure_section(plan: &Plan, figure: &CheckedFigure, seeds: usize, figures_dir
             "method": m.method,
             "label": m.label,
             "control_of": figure.config.controls.get(&m.method),
+            "reference": figure.config.references.get(&m.method),
             "max_queries": run.params().max_queries,
             "final_eval_return": interval(&m.summaries.iter().filter_map(|s| s.final_eval_return).collect::<Vec<_>>()),
             "final_eval_success": interval(&m.summaries.iter().filter_map(|s| s.final_eval_success).collect::<Vec<_>>()),
@@ -555,7 +273,7 @@ pub fn write(plan: &Plan, docs: &Path) -> anyhow::Result<PathBuf> {
     let invocations = plan.results.invocations();
     let wall: f64 = invocations.iter().map(|i| i.elapsed_seconds).sum();
     let workers = invocations.iter().map(|i| i.workers).max().unwrap_or(1);
-    let commit = commit();
+    let commit = crate::commit();
     let _ = writeln!(
         out,
         "Generated by `cargo xtask reproduce-figures --protocol {protocol}` at commit `{commit}` on {}. \
@@ -567,6 +285,20 @@ pub fn write(plan: &Plan, docs: &Path) -> anyhow::Result<PathBuf> {
         invocations.len(),
         hours((last_end - first_start).max(0.0)),
         hours(compute),
+    );
+    let mut commits: std::collections::BTreeMap<&str, usize> = std::collections::BTreeMap::new();
+    for i in &invocations {
+        *commits.entry(i.commit.as_deref().unwrap_or("unknown")).or_default() += 1;
+    }
+    let _ = writeln!(
+        out,
+        "The invocations (shards included) ran at commit{} {}.\n",
+        if commits.len() == 1 { "" } else { "s" },
+        commits
+            .iter()
+            .map(|(c, n)| format!("`{c}` ({n} invocation{})", if *n == 1 { "" } else { "s" }))
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     let _ = writeln!(
         out,
