@@ -10,7 +10,8 @@ use crate::error::ConfigError;
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum BetaSchedule {
     /// beta_1 = 1 and beta_i = 0 afterwards: the expert drives (and labels) the first episode
-    /// only. The thesis's setting for Fetch and LunarLander.
+    /// only. The thesis's setting for the Fetch tasks (LunarLander and Invaders start with the
+    /// learner driving, `Constant { beta: 0.0 }`).
     ExpertFirst,
     /// The same beta every iteration (0 = the learner always drives).
     Constant {

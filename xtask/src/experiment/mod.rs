@@ -5,6 +5,8 @@
 //! turns each run config into a [`CheckedRun`], which owns everything checked and is the only
 //! thing the runner accepts.
 
+#[cfg(test)]
+mod faithful_tests;
 mod figure;
 #[cfg(test)]
 mod fuzz_tests;

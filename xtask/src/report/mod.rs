@@ -320,6 +320,23 @@ pub fn write(plan: &Plan, docs: &Path) -> anyhow::Result<PathBuf> {
          (agreement within a factor of 2); a disagreement names its known cause, or says none was \
          found. Each figure lists its deviations from the original.\n\n",
     );
+    let included: Vec<&str> = plan.figures.iter().map(|f| f.config.id.as_str()).collect();
+    let left_out: Vec<String> = crate::experiment::figure_ids()?
+        .into_iter()
+        .map(|(id, _)| id)
+        .filter(|id| !included.contains(&id.as_str()))
+        .collect();
+    if !left_out.is_empty() {
+        let _ = writeln!(
+            out,
+            "Not in this report (not run, or run with `--figure` left out): {}.\n",
+            left_out
+                .iter()
+                .map(|id| format!("`{id}`"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     out.push_str("| figure | protocol, seeds | against the thesis |\n| --- | --- | --- |\n");
     for s in &sections {
         out.push_str(&s.summary);

@@ -177,3 +177,63 @@ fn several_episodes_per_iteration_gather_one_pool_of_all_of_them() {
         assert!(pools.next().is_none());
     }
 }
+
+/// A learner that counts its roll-out actions (`act`) and its evaluation actions (`act_eval`).
+#[derive(Default)]
+struct TwoRules {
+    acts: std::rc::Rc<std::cell::Cell<usize>>,
+    eval_acts: std::rc::Rc<std::cell::Cell<usize>>,
+}
+
+impl il_core::Policy for TwoRules {
+    fn act(&mut self, _: &il_core::Observation) -> Result<il_core::Action, il_core::LearnerError> {
+        self.acts.set(self.acts.get() + 1);
+        Ok(il_core::Action::Discrete(0))
+    }
+}
+
+impl il_core::Learner for TwoRules {
+    fn update(
+        &mut self,
+        _: &il_core::LabelledSet,
+        _: &mut il_core::SeededRng,
+    ) -> Result<il_core::UpdateStats, il_core::LearnerError> {
+        Ok(il_core::UpdateStats::default())
+    }
+
+    fn act_eval(&mut self, _: &il_core::Observation) -> Result<il_core::Action, il_core::LearnerError> {
+        self.eval_acts.set(self.eval_acts.get() + 1);
+        Ok(il_core::Action::Discrete(0))
+    }
+}
+
+#[test]
+fn roll_outs_act_by_the_roll_out_rule_and_evaluations_by_the_evaluation_rule() {
+    let learner = TwoRules::default();
+    let (acts, eval_acts) = (learner.acts.clone(), learner.eval_acts.clone());
+    let mut c = config(6, 2, 3);
+    c.beta = BetaSchedule::Constant { beta: 0.0 };
+    let mut run = QeDagger::new(
+        params(c),
+        3,
+        Track::new(MAX_LEN),
+        CountingExpert::new(),
+        learner,
+        Correct::new(Kind::FirstB),
+    );
+    let mut records = Vec::new();
+    run.run(|r| records.push(r.clone())).unwrap();
+    let rolled: usize = records.iter().map(|r| r.train_steps).sum();
+    let evaluated: f64 = records.iter().filter_map(|r| r.eval_mean_length).map(|l| 3.0 * l).sum();
+    assert!(rolled > 0 && evaluated > 0.0);
+    assert_eq!(
+        acts.get(),
+        rolled,
+        "every learner-driven roll-out step, and only those, calls act"
+    );
+    assert_eq!(
+        eval_acts.get() as f64,
+        evaluated,
+        "every evaluation step calls act_eval"
+    );
+}
