@@ -4,7 +4,7 @@
 
 use il_core::IterationRecord;
 
-use crate::curves::{band, first_reaching, mean_ci, series};
+use crate::curves::{band, first_reaching, mean_ci, series, trailing_mean};
 use crate::experiment::{FinalOrder, Level, Metric, ThesisValue, XAxis};
 use crate::results::{ExpertBaseline, Summary};
 
@@ -44,12 +44,22 @@ pub fn level_value(level: &Level, metric: Metric, expert: &ExpertBaseline) -> Op
     }
 }
 
+/// Queries over which a curve is averaged before its crossing of a level is taken: 25 evaluations
+/// of QE-DAgger with one query per update (less than one update where an update takes more
+/// queries, so those curves stay as they are). A single held-out evaluation is the mean of a few
+/// episodes (5 in the thesis protocol), and on a curve evaluated after every query the first
+/// lucky evaluation would otherwise count as reaching the level.
+pub const CROSSING_WINDOW: f64 = 25.0;
+
 /// Queries to reach a level: on the seed-mean curve, and per seed.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Reach {
-    /// The first crossing of the seed-mean curve.
+    /// The first crossing of the seed-mean curve averaged over [`CROSSING_WINDOW`] queries (the
+    /// verdict's basis).
     pub mean_curve: Option<f64>,
-    /// Each seed's first crossing.
+    /// The first crossing of the seed-mean curve as evaluated, without the window.
+    pub mean_curve_raw: Option<f64>,
+    /// Each seed's first crossing, its curve averaged over the window too.
     pub per_seed: Vec<Option<f64>>,
 }
 
@@ -60,13 +70,17 @@ pub fn reach(runs: &MethodRuns, metric: Metric, level: f64) -> Reach {
         .iter()
         .map(|r| series(r, metric, XAxis::Queries, 1))
         .collect();
-    let mean_curve = band(&seeds, 400, None, metric.range()).and_then(|b| {
-        let pts: Vec<(f64, f64)> = b.x.iter().copied().zip(b.mean.iter().copied()).collect();
-        first_reaching(&pts, level)
-    });
+    let mean: Option<Vec<(f64, f64)>> =
+        band(&seeds, 400, None, metric.range()).map(|b| b.x.iter().copied().zip(b.mean.iter().copied()).collect());
     Reach {
-        mean_curve,
-        per_seed: seeds.iter().map(|s| first_reaching(s, level)).collect(),
+        mean_curve: mean
+            .as_ref()
+            .and_then(|m| first_reaching(&trailing_mean(m, CROSSING_WINDOW), level)),
+        mean_curve_raw: mean.as_ref().and_then(|m| first_reaching(m, level)),
+        per_seed: seeds
+            .iter()
+            .map(|s| first_reaching(&trailing_mean(s, CROSSING_WINDOW), level))
+            .collect(),
     }
 }
 
@@ -311,6 +325,7 @@ mod tests {
     fn reach(q: Option<f64>) -> Reach {
         Reach {
             mean_curve: q,
+            mean_curve_raw: q,
             per_seed: vec![q],
         }
     }

@@ -126,6 +126,38 @@ pub fn band(seeds: &[Series], points: usize, x_max: Option<f64>, range: (f64, f6
     Some(b)
 }
 
+/// A step-function curve averaged over a trailing window: each point's value becomes the mean of
+/// the curve over `[x - window, x]` (from the curve's start where the window reaches before it);
+/// a window of 0 leaves the curve as it is.
+pub fn trailing_mean(s: &[(f64, f64)], window: f64) -> Series {
+    if window <= 0.0 {
+        return s.to_vec();
+    }
+    let mut out = Vec::with_capacity(s.len());
+    let mut from = 0; // the first point whose segment ends after the window's start
+    for (i, &(x, y)) in s.iter().enumerate() {
+        let start = (x - window).max(s[0].0);
+        if x <= start {
+            out.push((x, y));
+            continue;
+        }
+        while from + 1 <= i && s[from + 1].0 <= start {
+            from += 1;
+        }
+        // Segments [s[k].0, s[k + 1].0) hold s[k].1; the last one ends at x.
+        let mut area = 0.0;
+        for k in from..i {
+            let a = s[k].0.max(start);
+            let b = s[k + 1].0.min(x);
+            if b > a {
+                area += s[k].1 * (b - a);
+            }
+        }
+        out.push((x, area / (x - start)));
+    }
+    out
+}
+
 /// The first x at which a curve is at or above `level`.
 pub fn first_reaching(s: &[(f64, f64)], level: f64) -> Option<f64> {
     s.iter().find(|p| p.1 >= level - 1e-9).map(|p| p.0)
@@ -199,6 +231,28 @@ mod tests {
             assert!((t975(df) - want).abs() < 1e-5, "t975({df}) = {}", t975(df));
         }
         assert!(t975(0).is_nan());
+    }
+
+    #[test]
+    fn the_trailing_mean_averages_the_step_function_over_its_window() {
+        // 0 from x = 0 to 10, then 100: at x = 20 with a window of 20, half of it is 0.
+        let s: Series = vec![(0.0, 0.0), (10.0, 100.0), (20.0, 100.0), (30.0, 0.0)];
+        let m = trailing_mean(&s, 20.0);
+        assert_eq!(m[0], (0.0, 0.0));
+        assert_eq!(m[1], (10.0, 0.0), "the window [0, 10] holds 0 throughout");
+        assert_eq!(m[2], (20.0, 50.0));
+        assert_eq!(
+            m[3],
+            (30.0, 100.0),
+            "[10, 30] holds 100; the drop at 30 has no width yet"
+        );
+        assert_eq!(trailing_mean(&s, 0.0), s);
+        // One lucky point does not cross a level the smoothed curve only nears.
+        let noisy: Series = (0..40)
+            .map(|i| (i as f64, if i == 5 { 300.0 } else { 150.0 }))
+            .collect();
+        assert_eq!(first_reaching(&noisy, 200.0), Some(5.0));
+        assert_eq!(first_reaching(&trailing_mean(&noisy, 25.0), 200.0), None);
     }
 
     #[test]

@@ -228,9 +228,9 @@ fn figure_section(plan: &Plan, figure: &CheckedFigure, seeds: usize, figures_dir
             "control_of": figure.config.controls.get(&m.method),
             "reference": figure.config.references.get(&m.method),
             "max_queries": run.params().max_queries,
-            "final_eval_return": interval(&m.summaries.iter().filter_map(|s| s.final_eval_return).collect::<Vec<_>>()),
-            "final_eval_success": interval(&m.summaries.iter().filter_map(|s| s.final_eval_success).collect::<Vec<_>>()),
-            "final_queries": interval(&m.summaries.iter().map(|s| s.total_queries as f64).collect::<Vec<_>>()),
+            "final_eval_return": interval(&m.summaries.iter().filter_map(|s| s.final_eval_return).collect::<Vec<_>>(), Metric::EvalReturn.range()),
+            "final_eval_success": interval(&m.summaries.iter().filter_map(|s| s.final_eval_success).collect::<Vec<_>>(), Metric::EvalSuccess.range()),
+            "final_queries": interval(&m.summaries.iter().map(|s| s.total_queries as f64).collect::<Vec<_>>(), (0.0, f64::INFINITY)),
         })).collect::<Vec<_>>(),
         "crossings": crossings,
         "disagreements": disagreements,
@@ -315,8 +315,11 @@ pub fn write(plan: &Plan, docs: &Path) -> anyhow::Result<PathBuf> {
         "Curves: the mean over seeds of the held-out evaluation of the greedy learner after each \
          evaluated update, each seed's value held until its next evaluation; bands are 95% Student-t \
          intervals over seeds (exact quantiles), clipped to the metric's range. \"Mean curve\" is the \
-         first query count at which that mean reaches the level; \"per seed\" averages the first \
-         crossing of the seeds that reached it. The verdict compares the mean curve with the thesis \
+         first query count at which that mean, averaged over a trailing window of 25 queries, reaches \
+         the level (25 evaluations of QE-DAgger with B = 1, so that one lucky 5-episode evaluation \
+         does not count; less than one update of the methods that label more per update, whose curves \
+         it leaves as they are); \"as evaluated\" is the same without the window; \"per seed\" averages \
+         the first crossing of each seed's windowed curve over the seeds that reached it. The verdict compares the mean curve with the thesis \
          (agreement within a factor of 2); a disagreement names its known cause, or says none was \
          found. Each figure lists its deviations from the original.\n\n",
     );

@@ -97,8 +97,10 @@ pub(super) fn threshold_table(
         t.label,
         t.metric.describe()
     );
-    out.push_str("| method | mean curve | per seed: mean ± 95% CI (seeds that reached) | thesis | verdict |\n");
-    out.push_str("| --- | --- | --- | --- | --- |\n");
+    out.push_str(
+        "| method | mean curve | mean curve, as evaluated | per seed: mean ± 95% CI (seeds that reached) | thesis | verdict |\n",
+    );
+    out.push_str("| --- | --- | --- | --- | --- | --- |\n");
     let reaches: Vec<Reach> = methods.iter().map(|m| reach(m, t.metric, level)).collect();
     for (m, r) in methods.iter().zip(&reaches) {
         let ran_to = m.common_queries();
@@ -115,12 +117,13 @@ pub(super) fn threshold_table(
             let _ = write!(cell, "; cause: {c}");
             disagreements.push(format!("{} — {}: {}", m.label, t.label, cell.replace("**", "")));
         }
+        let not_reached = || format!("not reached by {}", fmt_q(ran_to));
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} |",
             method_label(figure, m),
-            r.mean_curve
-                .map_or_else(|| format!("not reached by {}", fmt_q(ran_to)), fmt_q),
+            r.mean_curve.map_or_else(not_reached, fmt_q),
+            r.mean_curve_raw.map_or_else(not_reached, fmt_q),
             per_seed_cell(r),
             thesis_cell(thesis),
             cell
@@ -132,6 +135,8 @@ pub(super) fn threshold_table(
             "method": m.method,
             "ran_to_queries": ran_to,
             "mean_curve_queries": r.mean_curve,
+            "mean_curve_queries_as_evaluated": r.mean_curve_raw,
+            "crossing_window_queries": crate::compare::CROSSING_WINDOW,
             "per_seed_queries": r.per_seed,
             "thesis": thesis,
             "verdict": verdict_cell(v).replace("**", ""),
@@ -242,18 +247,42 @@ pub(super) fn final_order(out: &mut String, order: &FinalOrder, methods: &[Metho
     })
 }
 
-/// Mean and 95% half-width of `values`, as JSON (null when empty).
-pub(super) fn interval(values: &[f64]) -> serde_json::Value {
+/// Mean and 95% half-width of `values`, and the interval clipped to `range`, as JSON (null when
+/// empty).
+pub(super) fn interval(values: &[f64], range: (f64, f64)) -> serde_json::Value {
     if values.is_empty() {
         return serde_json::Value::Null;
     }
     let (mean, half_width) = mean_ci(values);
-    serde_json::json!({"mean": mean, "ci95": half_width, "seeds": values.len()})
+    let clip = |v: f64| v.clamp(range.0, range.1);
+    serde_json::json!({
+        "mean": mean,
+        "ci95": half_width,
+        "low": clip(mean - half_width),
+        "high": clip(mean + half_width),
+        "seeds": values.len(),
+    })
+}
+
+/// A success rate's mean over seeds with its 95% t interval clipped to 0-100%.
+fn success_cell(rates: &[f64]) -> String {
+    if rates.is_empty() {
+        return "—".into();
+    }
+    let (m, h) = mean_ci(rates);
+    if rates.len() < 2 {
+        return format!("{:.1}%", 100.0 * m);
+    }
+    let (low, high) = ((m - h).max(0.0), (m + h).min(1.0));
+    format!("{:.1}% [{:.1}, {:.1}]", 100.0 * m, 100.0 * low, 100.0 * high)
 }
 
 /// "Where each method ended": the last evaluation of each method.
 pub(super) fn endings_table(out: &mut String, methods: &[MethodRuns]) {
-    out.push_str("\nWhere each method ended (last evaluation, mean ± 95% CI over seeds):\n\n");
+    out.push_str(
+        "\nWhere each method ended (last evaluation, mean ± 95% CI over seeds; success: mean and its \
+         interval clipped to 0-100%):\n\n",
+    );
     out.push_str("| method | queries | reward | success | wall time per run |\n| --- | --- | --- | --- | --- |\n");
     let cell = |v: &[f64], scale: f64| {
         if v.is_empty() {
@@ -278,11 +307,7 @@ pub(super) fn endings_table(out: &mut String, methods: &[MethodRuns]) {
             m.label,
             mean_ci(&queries).0,
             cell(&rewards, 1.0),
-            if successes.is_empty() {
-                "—".into()
-            } else {
-                cell(&successes, 100.0) + "%"
-            },
+            success_cell(&successes),
             mean_ci(&walls).0
         );
     }
