@@ -111,6 +111,39 @@ pub fn memory_warning(run: &Path, max_labels: u64, bytes_per_label: usize, memor
     })
 }
 
+/// The bytes one label of `task`'s env takes, from the observation of a reset with `seed` and a
+/// placeholder action of its space.
+pub fn env_bytes_per_label(task: &il_envs::Task, seed: u64) -> Result<usize, il_core::EnvError> {
+    let mut env = task.env();
+    let obs = env.reset(seed)?.obs;
+    let action = match env.action_space() {
+        il_core::Space::Discrete { .. } => il_core::Action::Discrete(0),
+        space => il_core::Action::Continuous(vec![0.0; space.flat_dim()]),
+    };
+    Ok(bytes_per_label(&obs, &action))
+}
+
+/// The warning for runs at once: `needs` holds each run's bytes (its query limit times its env's
+/// bytes per label); with `workers` running together the worst case is the largest `workers` of
+/// them, and past half of `memory` the warning says so. `None` when they fit.
+pub fn workers_memory_warning(mut needs: Vec<u64>, workers: usize, memory: u64) -> Option<String> {
+    needs.sort_unstable_by(|a, b| b.cmp(a));
+    let together: u64 = needs
+        .iter()
+        .take(workers.max(1))
+        .fold(0u64, |a, &b| a.saturating_add(b));
+    (workers > 1 && together > memory / 2).then(|| {
+        let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
+        format!(
+            "warning: the {} largest of these runs at once may hold about {:.1} GiB of observations, \
+             more than half of this machine's {:.1} GiB; pass a lower --jobs",
+            workers.min(needs.len()),
+            gib(together),
+            gib(memory)
+        )
+    })
+}
+
 /// The peak resident memory of this process so far (`VmHWM`), where the system says.
 fn peak_resident() -> Option<u64> {
     proc_bytes("/proc/self/status", "VmHWM:")
@@ -222,5 +255,23 @@ mod tests {
             "{w}"
         );
         assert!(w.contains("0.6 GiB") && w.contains("1.0 GiB"), "{w}");
+    }
+
+    #[test]
+    fn runs_at_once_warn_when_their_largest_together_pass_half_the_memory() {
+        let gib = 1u64 << 30;
+        // Three runs of 0.3 GiB: each fits alone, two at once do not fit in half of 1 GiB.
+        let needs = vec![gib / 10, 3 * gib / 10, 3 * gib / 10, 3 * gib / 10];
+        assert_eq!(
+            workers_memory_warning(needs.clone(), 1, gib),
+            None,
+            "one at a time: the runs warn themselves"
+        );
+        let w = workers_memory_warning(needs.clone(), 2, gib).unwrap();
+        assert!(
+            w.contains("2 largest") && w.contains("0.6 GiB") && w.contains("--jobs"),
+            "{w}"
+        );
+        assert_eq!(workers_memory_warning(needs, 2, 2 * gib), None);
     }
 }

@@ -14,6 +14,7 @@ mod experts;
 mod files;
 mod plan;
 mod plot;
+mod profile;
 mod render;
 mod report;
 mod reproduce;
@@ -47,6 +48,9 @@ enum Cmd {
     Render(render::Args),
     /// Run one experiment config for one seed into a folder (rerunning resumes it).
     Run(runner::Args),
+    /// Time one run phase by phase (env steps, actions, committee, selection, labels, training,
+    /// evaluation) and print the table and JSON.
+    Profile(profile::Args),
     /// Run the thesis's experiments and generate docs/REPRODUCTION.md and docs/figures/.
     ReproduceFigures(reproduce::Args),
 }
@@ -69,6 +73,7 @@ fn try_main() -> anyhow::Result<()> {
         Cmd::BenchMemory(args) => bench_memory::run(args),
         Cmd::Render(args) => render::run(args),
         Cmd::Run(args) => runner::run_cli(args),
+        Cmd::Profile(args) => profile::run(args),
         Cmd::ReproduceFigures(args) => reproduce::run(args),
     }
 }

@@ -8,7 +8,7 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use anyhow::bail;
+use anyhow::{Context, bail};
 use il_core::EpisodeLimits;
 use indicatif::ProgressBar;
 
@@ -177,6 +177,35 @@ fn jobs_of(plan: &Plan, checkpoint_every: Duration) -> Vec<Job<'_>> {
     jobs
 }
 
+/// Warns when the runs that may go at once could hold more labels than half the memory (each run
+/// warns for itself as it starts; this is for `--jobs` of them together).
+fn warn_if_workers_may_not_fit(todo: &[Job], workers: usize) -> anyhow::Result<()> {
+    let Some(memory) = crate::bench_memory::machine_memory() else {
+        return Ok(());
+    };
+    let mut per_label: std::collections::BTreeMap<&str, usize> = std::collections::BTreeMap::new();
+    let mut needs = Vec::new();
+    for job in todo {
+        let Job::Run { run, seed, .. } = job else { continue };
+        let Some(max) = run.params().max_queries else { continue };
+        let env = run.config().env.as_str();
+        let bytes = match per_label.get(env) {
+            Some(&b) => b,
+            None => {
+                let b = crate::bench_memory::env_bytes_per_label(run.task(), *seed)
+                    .with_context(|| format!("{env}: reset"))?;
+                per_label.insert(env, b);
+                b
+            }
+        };
+        needs.push(max.saturating_mul(bytes as u64));
+    }
+    if let Some(w) = crate::bench_memory::workers_memory_warning(needs, workers, memory) {
+        eprintln!("{w}");
+    }
+    Ok(())
+}
+
 /// `cargo xtask reproduce-figures`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let started = Instant::now();
@@ -213,6 +242,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
         .min(todo_count.max(1));
+    warn_if_workers_may_not_fit(&todo, workers)?;
     let started_unix = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());

@@ -195,16 +195,8 @@ fn warn_if_labels_may_not_fit(run: &CheckedRun, seed: u64, path: &std::path::Pat
     let (Some(max_labels), Some(memory)) = (run.params().max_queries, crate::bench_memory::machine_memory()) else {
         return Ok(());
     };
-    let mut env = run.task().env();
-    let obs = env
-        .reset(seed)
-        .with_context(|| format!("run {}: reset", path.display()))?
-        .obs;
-    let action = match env.action_space() {
-        il_core::Space::Discrete { .. } => il_core::Action::Discrete(0),
-        space => il_core::Action::Continuous(vec![0.0; space.flat_dim()]),
-    };
-    let bytes = crate::bench_memory::bytes_per_label(&obs, &action);
+    let bytes = crate::bench_memory::env_bytes_per_label(run.task(), seed)
+        .with_context(|| format!("run {}: reset", path.display()))?;
     if let Some(warning) = crate::bench_memory::memory_warning(path, max_labels, bytes, memory) {
         eprintln!("{warning}");
     }
