@@ -11,6 +11,7 @@ mod deviations;
 mod experiment;
 mod expert_eval;
 mod experts;
+mod export;
 mod files;
 mod plan;
 mod plot;

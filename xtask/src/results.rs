@@ -16,8 +16,11 @@
 //!   records.jsonl        one IterationRecord per line, appended and flushed per iteration
 //!   checkpoint.bin       while unfinished: loop counters and labelled set (see checkpoint.rs)
 //!   learner-<i>.bin      while unfinished: the learner the checkpoint names
+//!   policy.safetensors   at the end: the final policy's weights, for PyTorch or numpy
+//!                        (`python/rebuild_policy.py`), with policy.json, its NetConfig
+//!   labels.npz           at the end: the labelled set (obs, actions, iteration, driver)
 //!   done.json            at the end: the run's Summary
-//!   learner.bin          at the end: the final policy
+//!   learner.bin          at the end: the final policy, for an exact resume or evaluation
 //! ```
 
 use std::path::{Path, PathBuf};

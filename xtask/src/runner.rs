@@ -154,6 +154,7 @@ pub fn run(
     };
     out.sync_data()
         .with_context(|| format!("cannot flush {}", records_path.display()))?;
+    crate::export::write_exports(dir.path(), dagger.learner(), dagger.labelled())?;
     dir.finish(dagger.learner(), &summary)?;
     Ok(Outcome::Finished(summary))
 }

@@ -73,13 +73,16 @@ pub enum NetsError {
         /// What is wrong with it.
         reason: String,
     },
+    /// The weights could not be written as safetensors.
+    #[error("cannot export the learner as safetensors: {0}")]
+    Export(String),
 }
 
 impl From<NetsError> for LearnerError {
     fn from(err: NetsError) -> Self {
         match err {
             NetsError::NotFinite { .. } => LearnerError::NotFinite(err.to_string()),
-            NetsError::Io { .. } | NetsError::BadFile { .. } => LearnerError::Other {
+            NetsError::Io { .. } | NetsError::BadFile { .. } | NetsError::Export(_) => LearnerError::Other {
                 message: err.to_string(),
                 source: Some(Box::new(err)),
             },

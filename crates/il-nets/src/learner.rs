@@ -545,6 +545,11 @@ impl NetLearner {
         })
     }
 
+    /// The net without autodiff that predictions use (the trained weights).
+    pub(crate) fn valid_net(&self) -> &Net {
+        &self.valid
+    }
+
     /// Replaces the nets after a load.
     pub(crate) fn set_model(&mut self, model: Net) {
         self.model = model;

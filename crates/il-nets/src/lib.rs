@@ -10,6 +10,7 @@
 mod config;
 mod denormals;
 mod error;
+mod export;
 mod learner;
 #[cfg(test)]
 mod loss_tests;
@@ -21,4 +22,5 @@ pub use config::{
     TrainConfig, TrunkConfig,
 };
 pub use error::NetsError;
+pub use export::CONFIG_KEY;
 pub use learner::{DropRate, NetLearner, Predictions};
