@@ -9,6 +9,7 @@ use crate::experiment::{FinalOrder, Level, Metric, ThesisValue, XAxis};
 use crate::results::{ExpertBaseline, Summary};
 
 /// One method's results: its seeds' records and summaries.
+#[derive(Clone)]
 pub struct MethodRuns {
     /// The method id.
     pub method: String,
@@ -373,6 +374,7 @@ mod tests {
             metric: Metric::TrainReturn,
             last: 1,
             thesis: vec!["qbc".into(), "dagger".into()],
+            cause: None,
         };
         let methods = [
             runs("dagger", &[5.0, 7.0]),

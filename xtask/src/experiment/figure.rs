@@ -172,6 +172,10 @@ pub struct FinalOrder {
     pub last: usize,
     /// Method ids, best first, as the thesis reports them.
     pub thesis: Vec<String>,
+    /// What is known to cause a disagreement, written after a run found it (the report says
+    /// "none found" otherwise).
+    #[serde(default)]
+    pub cause: Option<String>,
 }
 
 /// One thesis figure.

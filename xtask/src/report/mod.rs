@@ -198,7 +198,13 @@ fn figure_section(plan: &Plan, figure: &CheckedFigure, seeds: usize, figures_dir
     }
     endings_table(&mut body, &methods);
     if let Some(order) = &figure.config.final_order {
-        disagreements.extend(final_order(&mut body, order, &methods));
+        // References (the expert drives their roll-outs) are not ranked with the thesis's methods.
+        let ranked: Vec<MethodRuns> = methods
+            .iter()
+            .filter(|m| !figure.config.references.contains_key(&m.method))
+            .cloned()
+            .collect();
+        disagreements.extend(final_order(&mut body, order, &ranked));
     }
     let name = format!("{} ({})", figure.config.title, figure.config.thesis_figure);
     let compared = !figure.config.thresholds.is_empty() || figure.config.final_order.is_some();

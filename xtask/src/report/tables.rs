@@ -229,20 +229,24 @@ pub(super) fn final_order(out: &mut String, order: &FinalOrder, methods: &[Metho
             .join(" > "),
         thesis,
         if ranking.agrees {
-            "The orderings agree."
+            "The orderings agree.".to_string()
         } else {
-            "**The orderings disagree.**"
+            format!(
+                "**The orderings disagree**; cause: {}.",
+                order.cause.as_deref().unwrap_or("none found")
+            )
         }
     );
     (!ranking.agrees).then(|| {
         format!(
-            "the methods end in the order {} (the thesis: {thesis})",
+            "the methods end in the order {} (the thesis: {thesis}); cause: {}",
             ranking
                 .our_order
                 .iter()
                 .map(|id| label(id))
                 .collect::<Vec<_>>()
                 .join(" > "),
+            order.cause.as_deref().unwrap_or("none found")
         )
     })
 }
