@@ -9,7 +9,6 @@ use crate::experiment::{FinalOrder, Level, Metric, ThesisValue, XAxis};
 use crate::results::{ExpertBaseline, Summary};
 
 /// One method's results: its seeds' records and summaries.
-#[derive(Clone)]
 pub struct MethodRuns {
     /// The method id.
     pub method: String,
@@ -206,7 +205,7 @@ pub struct FinalRanking {
 }
 
 /// Ranks the methods by the mean of each seed's last `order.last` points of `order.metric`.
-pub fn final_ranking(order: &FinalOrder, methods: &[MethodRuns]) -> FinalRanking {
+pub fn final_ranking(order: &FinalOrder, methods: &[&MethodRuns]) -> FinalRanking {
     let mut ours: Vec<(String, String, f64)> = methods
         .iter()
         .filter_map(|m| {
@@ -381,7 +380,7 @@ mod tests {
             runs("uniform", &[9.0]),
             runs("qbc", &[8.0]),
         ];
-        let r = final_ranking(&order, &methods);
+        let r = final_ranking(&order, &methods.iter().collect::<Vec<_>>());
         assert_eq!(
             r.ours.iter().map(|(id, _, v)| (id.as_str(), *v)).collect::<Vec<_>>(),
             vec![("uniform", 9.0), ("qbc", 8.0), ("dagger", 6.0)]

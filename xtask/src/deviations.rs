@@ -12,6 +12,7 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 use serde_json::Value;
 
+use crate::compare::differences;
 use crate::experiment::{CheckedFigure, Figure, ProtocolName, experiments_dir};
 
 /// One difference from the original.
@@ -134,34 +135,14 @@ fn options(config: &Value) -> Vec<(String, String, String, String)> {
     out
 }
 
-/// Flattens a JSON value to `path = value` pairs.
-fn flatten(prefix: &str, v: &Value, out: &mut BTreeMap<String, String>) {
-    match v {
-        Value::Object(map) => {
-            for (k, v) in map {
-                let path = if prefix.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{prefix}.{k}")
-                };
-                flatten(&path, v, out);
-            }
-        }
-        other => {
-            out.insert(prefix.to_string(), other.to_string());
-        }
-    }
-}
-
-/// A run config as JSON, through the text so f32 settings read as written.
-fn as_json(run: &crate::experiment::CheckedRun) -> anyhow::Result<Value> {
-    Ok(serde_json::from_str(&serde_json::to_string(run.config())?)?)
-}
-
 /// Every deviation of `figure`'s runs under `protocol` with `seeds` seeds per method.
 pub fn of_figure(figure: &CheckedFigure, protocol: ProtocolName, seeds: usize) -> anyhow::Result<Vec<Deviation>> {
     let mut out = substitutes(&figure.config.env);
-    let configs = figure.runs.iter().map(as_json).collect::<anyhow::Result<Vec<_>>>()?;
+    let configs = figure
+        .runs
+        .iter()
+        .map(|r| r.config().as_written())
+        .collect::<anyhow::Result<Vec<_>>>()?;
     // Options, merged over the methods that use them.
     let mut by_option: BTreeMap<(String, String, String, String), Vec<String>> = BTreeMap::new();
     for (run, config) in figure.runs.iter().zip(&configs) {
@@ -196,31 +177,21 @@ pub fn of_figure(figure: &CheckedFigure, protocol: ProtocolName, seeds: usize) -
             let Some((_, _, theirs)) = reference.runs.iter().find(|(m, _, _)| m == run.method()) else {
                 continue;
             };
-            let theirs: Value = serde_json::from_str(&serde_json::to_string(theirs)?)?;
-            let (mut a, mut b) = (BTreeMap::new(), BTreeMap::new());
-            flatten("", &theirs, &mut a);
-            flatten("", config, &mut b);
-            let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
-            for k in keys {
-                let (x, y) = (a.get(k), b.get(k));
-                if x != y {
-                    let show = |v: Option<&String>| v.cloned().unwrap_or_else(|| "(absent)".into());
-                    let what = k.clone();
-                    let (original, ours) = (show(x), show(y));
-                    if let Some(d) = out
-                        .iter_mut()
-                        .find(|d| d.what == what && d.original == original && d.ours == ours)
-                    {
-                        d.methods = format!("{}, {}", d.methods, run.method());
-                    } else {
-                        out.push(Deviation {
-                            what,
-                            original,
-                            ours,
-                            methods: run.method().to_string(),
-                            why: format!("the `{protocol}` protocol"),
-                        });
-                    }
+            for (what, values) in differences(&[theirs.as_written()?, config.clone()]) {
+                let [original, ours] = <[String; 2]>::try_from(values).expect("one value per config");
+                if let Some(d) = out
+                    .iter_mut()
+                    .find(|d| d.what == what && d.original == original && d.ours == ours)
+                {
+                    d.methods = format!("{}, {}", d.methods, run.method());
+                } else {
+                    out.push(Deviation {
+                        what,
+                        original,
+                        ours,
+                        methods: run.method().to_string(),
+                        why: format!("the `{protocol}` protocol"),
+                    });
                 }
             }
         }

@@ -74,10 +74,18 @@ struct Sheet {
 }
 
 impl Sheet {
+    fn index(phase: Phase) -> usize {
+        PHASES.iter().position(|&p| p == phase).expect("every phase is listed")
+    }
+
     fn add(&mut self, phase: Phase, d: Duration) {
-        let i = PHASES.iter().position(|&p| p == phase).expect("every phase is listed");
+        let i = Self::index(phase);
         self.time[i] += d;
         self.calls[i] += 1;
+    }
+
+    fn time(&self, phase: Phase) -> Duration {
+        self.time[Self::index(phase)]
     }
 }
 
@@ -104,11 +112,11 @@ impl<E: Env> Env for TimedEnv<E> {
     }
     fn reset(&mut self, seed: u64) -> Result<Reset, EnvError> {
         let phase = self.phase();
-        timed(&self.sheet.clone(), phase, || self.inner.reset(seed))
+        timed(&self.sheet, phase, || self.inner.reset(seed))
     }
     fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
         let phase = self.phase();
-        timed(&self.sheet.clone(), phase, || self.inner.step(action))
+        timed(&self.sheet, phase, || self.inner.step(action))
     }
 }
 
@@ -130,7 +138,7 @@ struct TimedExpert<X> {
 impl<X: Expert> Expert for TimedExpert<X> {
     fn label(&mut self, query: Query<'_>) -> Result<Action, ExpertError> {
         self.sheet.borrow_mut().evaluating = false;
-        timed(&self.sheet.clone(), Phase::ExpertLabels, || self.inner.label(query))
+        timed(&self.sheet, Phase::ExpertLabels, || self.inner.label(query))
     }
 }
 
@@ -142,23 +150,21 @@ struct TimedLearner<L> {
 impl<L: Learner> Policy for TimedLearner<L> {
     fn act(&mut self, obs: &Observation) -> Result<Action, LearnerError> {
         self.sheet.borrow_mut().evaluating = false;
-        timed(&self.sheet.clone(), Phase::LearnerActions, || self.inner.act(obs))
+        timed(&self.sheet, Phase::LearnerActions, || self.inner.act(obs))
     }
 }
 
 impl<L: Learner> Learner for TimedLearner<L> {
     fn update(&mut self, data: &LabelledSet, rng: &mut SeededRng) -> Result<UpdateStats, LearnerError> {
         self.sheet.borrow_mut().evaluating = false;
-        timed(&self.sheet.clone(), Phase::Training, || self.inner.update(data, rng))
+        timed(&self.sheet, Phase::Training, || self.inner.update(data, rng))
     }
     fn committee(&mut self, states: &[&Observation], rng: &mut SeededRng) -> Result<Committee, LearnerError> {
-        timed(&self.sheet.clone(), Phase::Committee, || {
-            self.inner.committee(states, rng)
-        })
+        timed(&self.sheet, Phase::Committee, || self.inner.committee(states, rng))
     }
     fn act_eval(&mut self, obs: &Observation) -> Result<Action, LearnerError> {
         self.sheet.borrow_mut().evaluating = true;
-        timed(&self.sheet.clone(), Phase::Evaluation, || self.inner.act_eval(obs))
+        timed(&self.sheet, Phase::Evaluation, || self.inner.act_eval(obs))
     }
 }
 
@@ -179,11 +185,11 @@ impl<S: Selector> Selector for TimedSelector<S> {
         rng: &mut SeededRng,
     ) -> Result<Selection, SelectError> {
         self.sheet.borrow_mut().evaluating = false;
-        let committee_before = self.sheet.borrow().time[2];
+        let committee_before = self.sheet.borrow().time(Phase::Committee);
         let t = Instant::now();
         let out = self.inner.select(pool, learner, budget, rng);
         let mut sheet = self.sheet.borrow_mut();
-        let inside = sheet.time[2] - committee_before;
+        let inside = sheet.time(Phase::Committee) - committee_before;
         sheet.add(Phase::Selection, t.elapsed().saturating_sub(inside));
         out
     }
@@ -315,13 +321,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if !(args.seconds.is_finite() && args.seconds > 0.0) {
         anyhow::bail!("--seconds {}: must be a positive number of seconds", args.seconds);
     }
-    let method = args
-        .config
-        .file_stem()
-        .and_then(|s| s.to_str())
-        .unwrap_or("run")
-        .to_string();
-    let run = RunConfig::read(&args.config)?.check_as(&method, &args.config)?;
+    let run = RunConfig::read_checked(&args.config)?;
     let profile =
         measure(&run, args.seed, args.seconds).with_context(|| format!("profiling {}", args.config.display()))?;
     println!("{}", table(&profile));

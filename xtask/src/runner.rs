@@ -242,13 +242,7 @@ pub struct Args {
 
 /// `cargo xtask run`.
 pub fn run_cli(args: Args) -> anyhow::Result<()> {
-    let method = args
-        .config
-        .file_stem()
-        .and_then(|s| s.to_str())
-        .unwrap_or("run")
-        .to_string();
-    let run = RunConfig::read(&args.config)?.check_as(&method, &args.config)?;
+    let run = RunConfig::read_checked(&args.config)?;
     if !(args.checkpoint_secs.is_finite() && args.checkpoint_secs >= 0.0) {
         bail!(
             "--checkpoint-secs {}: must be a number of seconds >= 0",

@@ -13,13 +13,11 @@ use crate::learner::NetLearner;
 /// The metadata key holding the learner's `NetConfig` as JSON.
 pub const CONFIG_KEY: &str = "net_config";
 
-fn values<const D: usize>(t: Tensor<D>) -> (Vec<usize>, Vec<f32>) {
+/// A parameter's shape and values.
+fn param<const D: usize>(p: &Param<Tensor<D>>) -> (Vec<usize>, Vec<f32>) {
+    let t = p.val();
     let shape = t.dims().to_vec();
     (shape, t.into_data().try_to_vec::<f32>().expect("f32 tensor"))
-}
-
-fn param<const D: usize>(p: &Param<Tensor<D>>) -> (Vec<usize>, Vec<f32>) {
-    values(p.val())
 }
 
 impl NetLearner {
@@ -35,18 +33,13 @@ impl NetLearner {
     /// The metadata's [`CONFIG_KEY`] holds the `NetConfig` as JSON.
     pub fn to_safetensors(&self) -> Result<Vec<u8>, NetsError> {
         let mut tensors: Vec<(String, (Vec<usize>, Vec<f32>))> = Vec::new();
-        let net = &self.valid_net();
+        let net = self.valid_net();
         for (i, c) in net.convs.iter().enumerate() {
             tensors.push((format!("convs.{i}.weight"), param(&c.weight)));
             tensors.push((format!("convs.{i}.bias"), param(&c.bias)));
         }
-        let n = net.trunk.len();
         for (i, d) in net.dense().enumerate() {
-            let name = match i {
-                i if i < n => format!("trunk.{i}"),
-                i if i == n => "head".to_string(),
-                _ => "log_var".to_string(),
-            };
+            let name = net.dense_name(i);
             tensors.push((format!("{name}.weight"), param(&d.weight)));
             let (shape, bias) = param(&d.bias);
             tensors.push((format!("{name}.bias"), (vec![shape[1]], bias)));

@@ -173,11 +173,7 @@ impl NetLearner {
     /// concrete dropout, the fixed rate of the hidden layers with MC dropout, none without.
     pub fn drop_rates(&self) -> Vec<DropRate> {
         let n = self.model.trunk.len();
-        let name = |i: usize| match i {
-            i if i < n => format!("trunk.{i}"),
-            i if i == n => "head".to_string(),
-            _ => "log_var".to_string(),
-        };
+        let name = |i: usize| self.valid.dense_name(i);
         match self.config().dropout {
             DropoutConfig::None => Vec::new(),
             DropoutConfig::Mc { rate } => (1..=n).map(|i| DropRate { layer: name(i), rate }).collect(),

@@ -227,6 +227,16 @@ impl Net {
         }
     }
 
+    /// The name of dense layer `i` in site order: `trunk.{i}`, then `head`, then `log_var`.
+    pub fn dense_name(&self, i: usize) -> String {
+        let n = self.trunk.len();
+        match i {
+            i if i < n => format!("trunk.{i}"),
+            i if i == n => "head".to_string(),
+            _ => "log_var".to_string(),
+        }
+    }
+
     /// Every dense layer, in site order.
     pub fn dense(&self) -> impl Iterator<Item = &Dense> {
         self.trunk

@@ -74,7 +74,7 @@ fn only_the_fetch_tasks_start_with_an_expert_demonstration() {
         for run in &f.runs {
             let at = format!("{}/{}", f.config.id, run.method());
             let l = &run.config().loop_config;
-            if f.config.references.contains_key(run.method()) {
+            if f.config.is_reference(run.method()) {
                 continue; // the behaviour-cloning reference: the expert drives throughout
             }
             if is_fetch(&f) {

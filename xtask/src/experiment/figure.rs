@@ -231,6 +231,11 @@ fn yes() -> bool {
 }
 
 impl FigureConfig {
+    /// Whether method `id` is a reference (shown for scale, not one of the thesis's methods).
+    pub fn is_reference(&self, id: &str) -> bool {
+        self.references.contains_key(id)
+    }
+
     /// The method ids: the stems of the method files.
     pub fn method_ids(&self) -> Vec<String> {
         self.methods

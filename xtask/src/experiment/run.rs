@@ -54,6 +54,19 @@ impl RunConfig {
         crate::files::from_value(value).with_context(|| format!("{}: invalid config", path.display()))
     }
 
+    /// Reads and checks the run config at `path` as the method named by its file stem (what
+    /// `run` and `profile` take on their command line).
+    pub fn read_checked(path: &Path) -> anyhow::Result<CheckedRun> {
+        let method = path.file_stem().and_then(|s| s.to_str()).unwrap_or("run");
+        RunConfig::read(path)?.check_as(method, path)
+    }
+
+    /// The config as JSON, through its text so that f32 settings read as written (0.05, not
+    /// 0.05000000074505806).
+    pub fn as_written(&self) -> anyhow::Result<serde_json::Value> {
+        Ok(serde_json::from_str(&serde_json::to_string(self)?)?)
+    }
+
     /// The same run under `protocol` as method `method`: its query limit, and the protocol's
     /// evaluation, training cap and episode cap, which apply to every method alike.
     pub fn with_protocol(mut self, protocol: &ProtocolConfig, method: &str) -> RunConfig {

@@ -104,7 +104,7 @@ fn draw_panel(
     let bands: Vec<(String, Band)> = methods
         .iter()
         // A reference's roll-outs are driven by the expert: their returns are the expert's.
-        .filter(|m| !(panel.metric == Metric::TrainReturn && figure.config.references.contains_key(&m.method)))
+        .filter(|m| !(panel.metric == Metric::TrainReturn && figure.config.is_reference(&m.method)))
         .filter_map(|m| {
             let seeds: Vec<_> = m
                 .records
@@ -199,10 +199,9 @@ fn figure_section(plan: &Plan, figure: &CheckedFigure, seeds: usize, figures_dir
     endings_table(&mut body, &methods);
     if let Some(order) = &figure.config.final_order {
         // References (the expert drives their roll-outs) are not ranked with the thesis's methods.
-        let ranked: Vec<MethodRuns> = methods
+        let ranked: Vec<&MethodRuns> = methods
             .iter()
-            .filter(|m| !figure.config.references.contains_key(&m.method))
-            .cloned()
+            .filter(|m| !figure.config.is_reference(&m.method))
             .collect();
         disagreements.extend(final_order(&mut body, order, &ranked));
     }

@@ -54,9 +54,8 @@ pub(super) fn differences_table(out: &mut String, figure: &CheckedFigure) -> any
     let configs = figure
         .runs
         .iter()
-        // Through the text, so that f32 settings read as written (0.05, not 0.05000000074505806).
-        .map(|r| serde_json::to_string(r.config()).and_then(|t| serde_json::from_str(&t)))
-        .collect::<Result<Vec<serde_json::Value>, _>>()?;
+        .map(|r| r.config().as_written())
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let rows = differences(&configs);
     if rows.is_empty() {
         return Ok(());
@@ -149,7 +148,7 @@ pub(super) fn threshold_table(
     let counted: Vec<usize> = (0..methods.len())
         .filter(|&i| {
             let id = &methods[i].method;
-            !figure.config.controls.contains_key(id) && !figure.config.references.contains_key(id)
+            !figure.config.controls.contains_key(id) && !figure.config.is_reference(id)
         })
         .collect();
     let compared: Vec<Reach> = counted.iter().map(|&i| reaches[i].clone()).collect();
@@ -207,7 +206,7 @@ pub(super) fn deviations_table(out: &mut String, deviations: &[Deviation]) {
 }
 
 /// The methods' ordering at the end against the thesis's; the disagreement, if any.
-pub(super) fn final_order(out: &mut String, order: &FinalOrder, methods: &[MethodRuns]) -> Option<String> {
+pub(super) fn final_order(out: &mut String, order: &FinalOrder, methods: &[&MethodRuns]) -> Option<String> {
     let ranking = final_ranking(order, methods);
     let label = |id: &str| {
         methods
