@@ -111,10 +111,9 @@ pub fn memory_warning(run: &Path, max_labels: u64, bytes_per_label: usize, memor
     })
 }
 
-/// The bytes one label of `task`'s env takes, from the observation of a reset with `seed` and a
+/// The bytes one label of `env` takes, from the observation of a reset with `seed` and a
 /// placeholder action of its space.
-pub fn env_bytes_per_label(task: &il_envs::Task, seed: u64) -> Result<usize, il_core::EnvError> {
-    let mut env = task.env();
+pub fn env_bytes_per_label(env: &mut dyn il_core::Env, seed: u64) -> Result<usize, il_core::EnvError> {
     let obs = env.reset(seed)?.obs;
     let action = match env.action_space() {
         il_core::Space::Discrete { .. } => il_core::Action::Discrete(0),

@@ -4,11 +4,10 @@ use std::time::{Duration, Instant};
 
 use anyhow::bail;
 use il_core::EpisodeLimits;
-use il_envs::BoxedExpert;
+use il_envs::{BoxedEnv, BoxedExpert, ExternalEnv};
 use il_experts::{Counting, ExternalExpert, ExternalExpertOptions};
 
-use crate::experts::{ExpertEpisodes, run_expert_episodes};
-use crate::stats::{mean, median, share_at_least};
+use crate::experts::run_expert_episodes;
 
 /// The built-in experts `--expert` can name.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -21,8 +20,12 @@ pub enum BuiltIn {
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Registered environment name (e.g. `lunar-lander`, `lunar-lander-continuous`).
+    #[arg(long, required_unless_present = "env_cmd", conflicts_with = "env_cmd")]
+    pub env: Option<String>,
+    /// External environment: a command line that speaks the env protocol (docs/EXTERNAL.md),
+    /// e.g. `python3 python/gym_env.py CartPole-v1`; it needs `--expert-cmd` or `--expert-of`.
     #[arg(long)]
-    pub env: String,
+    pub env_cmd: Option<String>,
     /// Number of episodes; episode i uses seed `seed + i`.
     #[arg(long, default_value_t = 100)]
     pub episodes: u64,
@@ -33,8 +36,12 @@ pub struct Args {
     #[arg(long, value_enum, conflicts_with = "expert_cmd")]
     pub expert: Option<BuiltIn>,
     /// External expert: a command line that answers JSON lines (see il-experts' README).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "expert_of")]
     pub expert_cmd: Option<String>,
+    /// The built-in expert of another registered task (its actions must be the env's): the
+    /// LunarLander heuristic on Gymnasium's own LunarLander-v3 through `--env-cmd`, say.
+    #[arg(long, conflicts_with = "expert")]
+    pub expert_of: Option<String>,
     /// Seconds to wait for each answer of an external expert.
     #[arg(long, default_value_t = 10.0)]
     pub timeout: f64,
@@ -45,32 +52,41 @@ pub struct Args {
 
 /// Runs `expert-eval`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    if args.episodes == 0 {
-        bail!("--episodes must be at least 1, got 0");
-    }
-    if args.seed.checked_add(args.episodes - 1).is_none() {
-        bail!(
-            "--seed {} with --episodes {} runs past the largest seed",
-            args.seed,
-            args.episodes
-        );
-    }
+    crate::experts::check_episodes(args.seed, args.episodes)?;
     if !(args.timeout.is_finite() && args.timeout > 0.0) {
         bail!("--timeout must be a positive number of seconds, got {}", args.timeout);
     }
-    let task = il_envs::task(&args.env)?;
-    let mut env = task.env();
-    let (expert, expert_name): (BoxedExpert, String) = match &args.expert_cmd {
-        Some(cmd) => {
-            let options = ExternalExpertOptions {
-                timeout: Duration::from_secs_f64(args.timeout),
-            };
-            (
-                Box::new(ExternalExpert::spawn(cmd, options)?),
-                format!("external `{cmd}`"),
-            )
+    let timeout = Duration::from_secs_f64(args.timeout);
+    let (mut env, task, env_name): (BoxedEnv, _, String) = match (&args.env, &args.env_cmd) {
+        (_, Some(cmd)) => (
+            Box::new(ExternalEnv::spawn(cmd, timeout.max(Duration::from_secs(30)))?),
+            None,
+            cmd.clone(),
+        ),
+        (Some(name), None) => {
+            let task = il_envs::task(name)?;
+            (task.env(), Some(task), name.clone())
         }
-        None => (task.expert(), "heuristic".to_string()),
+        (None, None) => bail!("give --env NAME or --env-cmd COMMAND"),
+    };
+    let (expert, expert_name): (BoxedExpert, String) = match (&args.expert_cmd, &args.expert_of, task) {
+        (Some(cmd), _, _) => (
+            Box::new(ExternalExpert::spawn(cmd, ExternalExpertOptions { timeout })?),
+            format!("external `{cmd}`"),
+        ),
+        (None, Some(name), _) => {
+            let other = il_envs::task(name)?;
+            let its = other.env().action_space().clone();
+            if &its != env.action_space() {
+                bail!(
+                    "--expert-of {name}: its built-in expert acts in {its:?}; the env's actions are {:?}",
+                    env.action_space()
+                );
+            }
+            (other.expert(), format!("the built-in expert of {name}"))
+        }
+        (None, None, Some(task)) => (task.expert(), "heuristic".to_string()),
+        (None, None, None) => bail!("an external env has no built-in expert: give --expert-cmd or --expert-of"),
     };
     let mut expert = Counting::new(expert);
     let start = Instant::now();
@@ -82,65 +98,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         EpisodeLimits::default(),
     )
     // LoopError's message already names its cause: a fresh message keeps the line short.
-    .map_err(|e| anyhow::anyhow!("expert-eval of {expert_name} on `{}` failed: {e}", args.env))?;
-    let ExpertEpisodes {
-        returns,
-        lengths,
-        terminated,
-        ..
-    } = &episodes;
-    let successes: Vec<bool> = episodes.successes.iter().map(|s| s.unwrap_or(false)).collect();
+    .map_err(|e| anyhow::anyhow!("expert-eval of {expert_name} on {env_name} failed: {e}"))?;
     let wall = start.elapsed().as_secs_f64();
-    let success_rate = episodes.success_rate();
-    let lengths_f: Vec<f64> = lengths.iter().map(|&l| l as f64).collect();
-    let summary = Summary {
-        mean_return: mean(returns),
-        median_return: median(returns),
-        share_200: share_at_least(returns, 200.0),
-        success_rate,
-        mean_length: mean(&lengths_f),
-    };
-    if args.json {
-        let out = serde_json::json!({
-            "env": args.env,
-            "expert": expert_name,
-            "episodes": args.episodes,
-            "seed": args.seed,
-            "returns": returns,
-            "lengths": lengths,
-            "successes": successes,
-            "terminated": terminated,
-            "mean_return": summary.mean_return,
-            "median_return": summary.median_return,
-            "share_return_at_least_200": summary.share_200,
-            "success_rate": summary.success_rate,
-            "mean_length": summary.mean_length,
-            "queries": expert.answered(),
-            "wall_seconds": wall,
-        });
-        println!("{out}");
-    } else {
-        println!(
-            "{} with {expert_name}, {} episodes from seed {}: mean return {:.1}, median {:.1}, >= 200: {:.1}%, \
-             success {:.1}%, mean length {:.1}, {} queries, {wall:.1}s",
-            args.env,
-            args.episodes,
-            args.seed,
-            summary.mean_return,
-            summary.median_return,
-            100.0 * summary.share_200,
-            100.0 * summary.success_rate,
-            summary.mean_length,
-            expert.answered(),
-        );
+    let queries = expert.answered();
+    let extra = serde_json::json!({"expert": expert_name, "queries": queries, "wall_seconds": wall});
+    let mut line = episodes.report(&expert_name, &env_name, args.seed, extra, args.json);
+    if !args.json {
+        line.push_str(&format!(", {queries} queries, {wall:.1}s"));
     }
+    println!("{line}");
     Ok(())
-}
-
-struct Summary {
-    mean_return: f64,
-    median_return: f64,
-    share_200: f64,
-    success_rate: f64,
-    mean_length: f64,
 }

@@ -4,18 +4,22 @@
 
 mod bench_env;
 mod bench_memory;
+mod check_env;
 mod checkpoint;
 mod compare;
 mod curves;
 mod deviations;
+mod eval;
 mod experiment;
 mod expert_eval;
 mod experts;
 mod export;
+mod export_csv;
 mod files;
 mod plan;
 mod plot;
 mod profile;
+mod queries;
 mod render;
 mod report;
 mod reproduce;
@@ -41,17 +45,27 @@ struct Cli {
 enum Cmd {
     /// Run an expert (built-in or external) for N episodes and summarise its returns.
     ExpertEval(expert_eval::Args),
+    /// Run a trained learner (a run folder's, or a saved one) for N episodes and summarise its
+    /// returns, on the same seeds as expert-eval.
+    Eval(eval::Args),
+    /// Check an env (registered or external) as the loop relies on it: spaces, bounds, seeding
+    /// bit for bit, episode ends.
+    CheckEnv(check_env::Args),
     /// Measure single-thread environment throughput (steps and resets).
     BenchEnv(bench_env::Args),
     /// Measure the memory a labelled set takes per 10,000 labels for each env.
     BenchMemory(bench_memory::Args),
-    /// Draw the built-in expert playing Invaders into an animated GIF or a PNG contact sheet.
+    /// Draw one episode of any env (its expert, an external one, or a learner playing) into an
+    /// animated GIF or a PNG contact sheet.
     Render(render::Args),
     /// Run one experiment config for one seed into a folder (rerunning resumes it).
     Run(runner::Args),
     /// Time one run phase by phase (env steps, actions, committee, selection, labels, training,
     /// evaluation) and print the table and JSON.
     Profile(profile::Args),
+    /// Write every record of a results folder (or of one run) as one CSV table, with each run's
+    /// figure, method and seed on its rows.
+    ExportCsv(export_csv::Args),
     /// Run the thesis's experiments and generate docs/REPRODUCTION.md and docs/figures/.
     ReproduceFigures(reproduce::Args),
 }
@@ -61,20 +75,41 @@ fn main() -> std::process::ExitCode {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             // One line, whatever the error, and no backtrace even with RUST_BACKTRACE set.
-            eprintln!("error: {}", format!("{e:#}").replace('\n', " "));
+            eprintln!("error: {}", error_line(&e));
             std::process::ExitCode::FAILURE
         }
     }
 }
 
+/// An error and its causes as one line. A cause whose message its wrapper already quotes (il-core's
+/// errors say "environment failed during ...: <the env's error>" and also expose that error as
+/// their source) is not repeated.
+pub fn error_line(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let message = cause.to_string();
+        if out.contains(&message) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&message);
+    }
+    out.replace('\n', " ")
+}
+
 fn try_main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Cmd::ExpertEval(args) => expert_eval::run(args),
+        Cmd::Eval(args) => eval::run(args),
+        Cmd::CheckEnv(args) => check_env::run(args),
         Cmd::BenchEnv(args) => bench_env::run(args),
         Cmd::BenchMemory(args) => bench_memory::run(args),
         Cmd::Render(args) => render::run(args),
         Cmd::Run(args) => runner::run_cli(args),
         Cmd::Profile(args) => profile::run(args),
+        Cmd::ExportCsv(args) => export_csv::run(args),
         Cmd::ReproduceFigures(args) => reproduce::run(args),
     }
 }
@@ -112,5 +147,24 @@ pub fn commit() -> String {
     ]) {
         Some(changes) if changes.is_empty() => hash,
         _ => format!("{hash}-dirty"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn an_error_line_says_each_cause_once() {
+        let env = il_core::EnvError::Other("env `x` exited (exit status: 1)".into());
+        let e = anyhow::Error::new(il_core::LoopError::Env {
+            context: "iteration 3, step 7".into(),
+            source: env,
+        })
+        .context("run results/a");
+        assert_eq!(
+            super::error_line(&e),
+            "run results/a: environment failed during iteration 3, step 7: env `x` exited (exit status: 1)"
+        );
+        let plain = anyhow::anyhow!("outer").context("a\nb");
+        assert_eq!(super::error_line(&plain), "a b: outer");
     }
 }

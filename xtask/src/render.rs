@@ -1,26 +1,37 @@
-//! `cargo xtask render`: an animated GIF or a PNG contact sheet of the built-in expert playing
-//! Invaders, from the native 210 × 160 frames, so a person can see that the game is right.
+//! `cargo xtask render`: an animated GIF or a PNG contact sheet of one episode of any env that
+//! draws itself (`Env::render`), played by its built-in expert, an external expert or a trained
+//! learner, so a person can see what the numbers mean.
 
+use std::collections::HashMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::PathBuf;
+use std::time::Duration;
 
 use anyhow::{Context, bail};
-use il_core::{Env, Expert, Query};
-use il_envs::{Invaders, ObsKind};
+use il_core::{Action, Env, Expert, Frame, Learner, Query};
+use il_envs::BoxedEnv;
+use il_experts::{ExternalExpert, ExternalExpertOptions};
+use il_nets::NetLearner;
 
-const WIDTH: usize = Invaders::NATIVE_WIDTH;
-const HEIGHT: usize = Invaders::NATIVE_HEIGHT;
-
-/// Environments this command can draw.
-const RENDERABLE: &[&str] = &["invaders", "invaders-state"];
+use crate::experiment::RunConfig;
+use crate::results::RunDir;
 
 /// Arguments of `render`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Registered environment name (`invaders` or `invaders-state`: the same game).
-    #[arg(long, default_value = "invaders")]
+    /// Registered environment name (every built-in env draws itself).
+    #[arg(long, default_value = "invaders", conflicts_with = "run")]
     pub env: String,
+    /// A run folder: its env, played by its final learner (`learner.bin`).
+    #[arg(long)]
+    pub run: Option<PathBuf>,
+    /// A saved learner plays (on `--env`, or on the `--run` folder's env).
+    #[arg(long, conflicts_with = "expert_cmd")]
+    pub learner: Option<PathBuf>,
+    /// An external expert plays (a command speaking the expert protocol, docs/EXTERNAL.md).
+    #[arg(long, conflicts_with = "run")]
+    pub expert_cmd: Option<String>,
     /// Seed of the episode.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -33,30 +44,79 @@ pub struct Args {
     /// Keep one image every this many agent steps.
     #[arg(long, default_value_t = 1)]
     pub every: usize,
-    /// Upscaling factor of the native frames (1 to 4).
-    #[arg(long, default_value_t = 2)]
-    pub scale: usize,
+    /// Upscaling factor (1 to 4); default 2 for frames narrower than 300 pixels, else 1.
+    #[arg(long)]
+    pub scale: Option<usize>,
+    /// Agent steps per second of the animation.
+    #[arg(long, default_value_t = 15.0)]
+    pub fps: f64,
+}
+
+/// Who plays.
+enum Actor {
+    Expert(Box<dyn Expert + Send>),
+    Learner(NetLearner),
+}
+
+impl Actor {
+    fn act(&mut self, query: Query<'_>) -> anyhow::Result<Action> {
+        Ok(match self {
+            Actor::Expert(e) => e.label(query)?,
+            Actor::Learner(l) => l.act_eval(query.obs)?,
+        })
+    }
+}
+
+/// The env, who plays it, and their names.
+fn parts(args: &Args) -> anyhow::Result<(BoxedEnv, Actor, String, String)> {
+    if let Some(dir) = &args.run {
+        let run_dir = RunDir::new(dir.clone());
+        let run = RunConfig::read_checked(&run_dir.config_path())?;
+        let path = args.learner.clone().unwrap_or_else(|| run_dir.final_learner_path());
+        let learner = NetLearner::load(&path)?;
+        let env_name = run.config().env.to_string();
+        return Ok((
+            run.task().env()?,
+            Actor::Learner(learner),
+            env_name,
+            format!("learner {}", path.display()),
+        ));
+    }
+    let task = il_envs::task(&args.env)?;
+    let (actor, name) = match (&args.learner, &args.expert_cmd) {
+        (Some(path), _) => (
+            Actor::Learner(NetLearner::load(path)?),
+            format!("learner {}", path.display()),
+        ),
+        (None, Some(cmd)) => {
+            let options = ExternalExpertOptions {
+                timeout: Duration::from_secs(10),
+            };
+            (
+                Actor::Expert(Box::new(ExternalExpert::spawn(cmd, options)?)),
+                format!("expert `{cmd}`"),
+            )
+        }
+        (None, None) => (Actor::Expert(task.expert()), "its built-in expert".to_string()),
+    };
+    Ok((task.env(), actor, args.env.clone(), name))
 }
 
 /// Runs `render`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    if !RENDERABLE.contains(&args.env.as_str()) {
-        // An unknown name gets the registry's message; a known one without a renderer says so.
-        il_envs::task(&args.env)?;
-        bail!(
-            "environment `{}` has no renderer; renderable environments: {}",
-            args.env,
-            RENDERABLE.join(", ")
-        );
-    }
     if args.frames == 0 {
         bail!("--frames must be at least 1, got 0");
     }
     if args.every == 0 {
         bail!("--every must be at least 1, got 0");
     }
-    if !(1..=4).contains(&args.scale) {
-        bail!("--scale must be 1 to 4, got {}", args.scale);
+    if let Some(s) = args.scale
+        && !(1..=4).contains(&s)
+    {
+        bail!("--scale must be 1 to 4, got {s}");
+    }
+    if !(args.fps.is_finite() && args.fps > 0.0) {
+        bail!("--fps must be a positive number, got {}", args.fps);
     }
     let ext = args.out.extension().and_then(|e| e.to_str()).map(str::to_lowercase);
     let gif = match ext.as_deref() {
@@ -64,105 +124,143 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some("png") => false,
         _ => bail!("--out `{}` must end in .gif or .png", args.out.display()),
     };
-    // The state variant draws nothing while it plays, so it is the faster of the two.
-    let mut env = Invaders::new(ObsKind::State);
-    let mut expert = il_envs::task(&args.env)?.expert();
+    let (mut env, mut actor, env_name, actor_name) = parts(&args)?;
     let reset = env
         .reset(args.seed)
         .with_context(|| format!("reset with seed {}", args.seed))?;
+    let Some(first) = env.render() else {
+        bail!("environment {env_name} does not draw itself (its `Env::render` gives nothing)");
+    };
     let (mut obs, mut expert_obs) = (reset.obs, reset.expert_obs);
-    let mut images = vec![env.native_frame()];
-    let mut steps = 0;
+    let mut images = vec![first];
+    let (mut steps, mut total) = (0, 0.0);
     while steps < args.frames {
-        let action = expert.label(Query {
-            obs: &obs,
-            expert_obs: &expert_obs,
-        })?;
+        let action = actor
+            .act(Query {
+                obs: &obs,
+                expert_obs: &expert_obs,
+            })
+            .with_context(|| format!("step {steps} of seed {}", args.seed))?;
         let step = env
             .step(&action)
             .with_context(|| format!("step {steps} of seed {}", args.seed))?;
         steps += 1;
-        if steps % args.every == 0 || step.done() {
-            images.push(env.native_frame());
+        total += step.reward;
+        if (steps % args.every == 0 || step.done())
+            && let Some(frame) = env.render()
+        {
+            images.push(frame);
         }
         if step.done() {
             break;
         }
         (obs, expert_obs) = (step.obs, step.expert_obs);
     }
+    let scale = args.scale.unwrap_or(if images[0].width() < 300 { 2 } else { 1 });
+    let images: Vec<Frame> = images.iter().map(|f| upscale(f, scale)).collect();
     let file = File::create(&args.out).with_context(|| format!("cannot write `{}`", args.out.display()))?;
     let out = BufWriter::new(file);
     let written = if gif {
-        write_gif(out, &images, args.scale, args.every)
+        let delay = (args.every as f64 * 100.0 / args.fps)
+            .round()
+            .clamp(2.0, f64::from(u16::MAX)) as u16;
+        write_gif(out, &images, delay)
     } else {
-        write_png(out, &images, args.scale)
+        write_png(out, &images)
     }
     .with_context(|| format!("cannot write `{}`", args.out.display()))?;
-    let s = env.state();
     println!(
-        "wrote {written} frames of {} (seed {}, {steps} steps, score {}, wave {}, lives {}) to {}",
-        args.env,
+        "wrote {written} frames of {env_name} played by {actor_name} (seed {}, {steps} steps, return {total:.1}) to {}",
         args.seed,
-        s.score,
-        s.wave,
-        s.lives,
         args.out.display()
     );
     Ok(())
 }
 
-/// A native frame of gray levels, upscaled `scale` times.
-fn upscale(frame: &[u8], scale: usize) -> Vec<u8> {
-    let w = WIDTH * scale;
-    let mut out = vec![0; w * HEIGHT * scale];
-    for (y, row) in out.chunks_exact_mut(w).enumerate() {
-        for (x, p) in row.iter_mut().enumerate() {
-            *p = frame[(y / scale) * WIDTH + x / scale];
+/// `frame` with each pixel repeated `scale` times in both directions.
+fn upscale(frame: &Frame, scale: usize) -> Frame {
+    if scale == 1 {
+        return frame.clone();
+    }
+    let (w, h) = (frame.width() * scale, frame.height() * scale);
+    let mut rgb = Vec::with_capacity(3 * w * h);
+    for y in 0..h {
+        for x in 0..w {
+            rgb.extend_from_slice(&frame.pixel(x / scale, y / scale));
         }
     }
-    out
+    Frame::new(w, h, rgb)
 }
 
-/// The display colours of all 256 gray levels, as a flat RGB palette.
-fn palette() -> Vec<u8> {
-    (0..=255u8).flat_map(Invaders::colour).collect()
-}
-
-/// One GIF frame per image; the frame's gray levels are the palette indices.
-fn write_gif(out: impl std::io::Write, images: &[Vec<u8>], scale: usize, every: usize) -> anyhow::Result<usize> {
-    let (w, h) = ((WIDTH * scale) as u16, (HEIGHT * scale) as u16);
-    let mut encoder = gif::Encoder::new(out, w, h, &palette())?;
-    encoder.set_repeat(gif::Repeat::Infinite)?;
-    // One agent step is 4 frames at 60 Hz: 1/15 s, in hundredths.
-    let delay = (every * 100 / 15).clamp(2, u16::MAX as usize) as u16;
+/// The frames' colours as one palette, if there are at most 256 of them (our envs draw a few
+/// exact colours), and each frame as indices into it.
+fn indexed(images: &[Frame]) -> Option<(Vec<u8>, Vec<Vec<u8>>)> {
+    let mut index: HashMap<[u8; 3], u8> = HashMap::new();
+    let mut palette = Vec::new();
+    let mut frames = Vec::with_capacity(images.len());
     for image in images {
-        let mut frame = gif::Frame::from_indexed_pixels(w, h, upscale(image, scale), None);
-        frame.delay = delay;
-        encoder.write_frame(&frame)?;
+        let mut pixels = Vec::with_capacity(image.width() * image.height());
+        for p in image.rgb().chunks_exact(3) {
+            let c = [p[0], p[1], p[2]];
+            let i = match index.get(&c) {
+                Some(&i) => i,
+                None => {
+                    let i = u8::try_from(index.len()).ok()?;
+                    index.insert(c, i);
+                    palette.extend_from_slice(&c);
+                    i
+                }
+            };
+            pixels.push(i);
+        }
+        frames.push(pixels);
+    }
+    Some((palette, frames))
+}
+
+/// One GIF frame per image, `delay` hundredths of a second each, looping.
+fn write_gif(out: impl std::io::Write, images: &[Frame], delay: u16) -> anyhow::Result<usize> {
+    let (w, h) = (u16::try_from(images[0].width())?, u16::try_from(images[0].height())?);
+    match indexed(images) {
+        Some((palette, frames)) => {
+            let mut encoder = gif::Encoder::new(out, w, h, &palette)?;
+            encoder.set_repeat(gif::Repeat::Infinite)?;
+            for pixels in frames {
+                let mut frame = gif::Frame::from_indexed_pixels(w, h, pixels, None);
+                frame.delay = delay;
+                encoder.write_frame(&frame)?;
+            }
+        }
+        None => {
+            let mut encoder = gif::Encoder::new(out, w, h, &[])?;
+            encoder.set_repeat(gif::Repeat::Infinite)?;
+            for image in images {
+                let mut frame = gif::Frame::from_rgb_speed(w, h, image.rgb(), 10);
+                frame.delay = delay;
+                encoder.write_frame(&frame)?;
+            }
+        }
     }
     Ok(images.len())
 }
 
 /// A contact sheet of up to 16 images spread evenly over the episode, 4 per row.
-fn write_png(out: impl std::io::Write, images: &[Vec<u8>], scale: usize) -> anyhow::Result<usize> {
+fn write_png(out: impl std::io::Write, images: &[Frame]) -> anyhow::Result<usize> {
     let n = images.len().min(16);
-    let picks: Vec<&Vec<u8>> = (0..n)
+    let picks: Vec<&Frame> = (0..n)
         .map(|i| &images[i * (images.len() - 1) / (n - 1).max(1)])
         .collect();
     let (cols, gap) = (n.min(4), 4);
     let rows = n.div_ceil(cols);
-    let (fw, fh) = (WIDTH * scale, HEIGHT * scale);
+    let (fw, fh) = (images[0].width(), images[0].height());
     let (w, h) = (cols * fw + (cols - 1) * gap, rows * fh + (rows - 1) * gap);
     let mut rgb = vec![40u8; w * h * 3];
     for (k, image) in picks.iter().enumerate() {
         let (x0, y0) = ((k % cols) * (fw + gap), (k / cols) * (fh + gap));
-        let big = upscale(image, scale);
         for y in 0..fh {
-            for x in 0..fw {
-                let c = Invaders::colour(big[y * fw + x]);
-                let i = ((y0 + y) * w + x0 + x) * 3;
-                rgb[i..i + 3].copy_from_slice(&c);
-            }
+            let row = &image.rgb()[3 * y * fw..3 * (y + 1) * fw];
+            let i = ((y0 + y) * w + x0) * 3;
+            rgb[i..i + 3 * fw].copy_from_slice(row);
         }
     }
     let mut encoder = png::Encoder::new(out, w as u32, h as u32);
@@ -170,4 +268,27 @@ fn write_png(out: impl std::io::Write, images: &[Vec<u8>], scale: usize) -> anyh
     encoder.set_depth(png::BitDepth::Eight);
     encoder.write_header()?.write_image_data(&rgb)?;
     Ok(n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn few_colours_make_an_exact_palette_and_many_do_not() {
+        let two = Frame::new(2, 1, vec![1, 2, 3, 4, 5, 6]);
+        let (palette, frames) = indexed(&[two.clone(), two]).unwrap();
+        assert_eq!(palette, [1, 2, 3, 4, 5, 6]);
+        assert_eq!(frames, [vec![0, 1], vec![0, 1]]);
+        let many = Frame::new(300, 1, (0..300u32).flat_map(|k| [k as u8, (k >> 8) as u8, 0]).collect());
+        assert!(indexed(&[many]).is_none());
+    }
+
+    #[test]
+    fn upscaling_repeats_pixels() {
+        let f = upscale(&Frame::new(2, 1, vec![9, 9, 9, 0, 0, 0]), 2);
+        assert_eq!((f.width(), f.height()), (4, 2));
+        assert_eq!(f.pixel(1, 1), [9, 9, 9]);
+        assert_eq!(f.pixel(2, 0), [0, 0, 0]);
+    }
 }

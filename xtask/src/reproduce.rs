@@ -188,11 +188,14 @@ fn warn_if_workers_may_not_fit(todo: &[Job], workers: usize) -> anyhow::Result<(
     for job in todo {
         let Job::Run { run, seed, .. } = job else { continue };
         let Some(max) = run.params().max_queries else { continue };
-        let env = run.config().env.as_str();
-        let bytes = match per_label.get(env) {
+        // Figures run registered tasks only (a figure's `env` is a task name).
+        let crate::experiment::Source::Task(env) = &run.config().env else {
+            continue;
+        };
+        let bytes = match per_label.get(env.as_str()) {
             Some(&b) => b,
             None => {
-                let b = crate::bench_memory::env_bytes_per_label(run.task(), *seed)
+                let b = crate::bench_memory::env_bytes_per_label(run.task().env()?.as_mut(), *seed)
                     .with_context(|| format!("{env}: reset"))?;
                 per_label.insert(env, b);
                 b
@@ -266,9 +269,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         listed - todo_count,
         shard_of.map_or(String::new(), |(i, n)| format!(", shard {i} of {n}"))
     );
-    let unfinished = workers::run_all(todo, listed, workers, &|failed, bar| {
+    let unfinished = workers::run_all(todo, listed, workers, &|failed, lines| {
         if let Err(e) = log(failed) {
-            bar.println(format!("warning: {e:#}"));
+            lines.say(&format!("warning: {}", crate::error_line(&e)));
         }
     });
     log(unfinished.failed.len())?;

@@ -14,6 +14,8 @@
 //!   config.json          the merged, checked run config as run
 //!   lock                 held (flock) by the process running it; free when that process ends
 //!   records.jsonl        one IterationRecord per line, appended and flushed per iteration
+//!   queries.jsonl        one line per expert query (number, iteration, driver, answer, state),
+//!                        appended per iteration, rewritten from the checkpoint on a resume
 //!   checkpoint.bin       while unfinished: loop counters and labelled set (see checkpoint.rs)
 //!   learner-<i>.bin      while unfinished: the learner the checkpoint names
 //!   policy.safetensors   at the end: the final policy's weights, for PyTorch or numpy
@@ -240,6 +242,11 @@ impl RunDir {
     /// `records.jsonl`.
     pub fn records_path(&self) -> PathBuf {
         self.dir.join("records.jsonl")
+    }
+
+    /// `queries.jsonl`, one line per expert query (see queries.rs).
+    pub fn queries_path(&self) -> PathBuf {
+        self.dir.join("queries.jsonl")
     }
 
     /// `checkpoint.bin`.

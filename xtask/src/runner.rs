@@ -70,8 +70,8 @@ pub fn run(
         return dir.summary().map(Outcome::Finished);
     }
 
-    warn_if_labels_may_not_fit(run, seed, path)?;
-    let parts = run.parts()?;
+    let mut parts = run.parts()?;
+    warn_if_labels_may_not_fit(run, parts.env.as_mut(), seed, path)?;
     let checkpoint_path = dir.checkpoint_path();
     let resume = match read_checkpoint(dir, &config_json) {
         Ok(resume) => resume,
@@ -102,6 +102,15 @@ pub fn run(
     if let Some((state, labelled)) = resume {
         dagger = dagger.resume(state, labelled);
     }
+    // The queries of the labels the run resumes with (none on a fresh start), then each
+    // iteration's new ones: the same lines as an uninterrupted run writes.
+    let queries_path = dir.queries_path();
+    let mut queries_written = dagger.labelled().len();
+    write_atomically(&queries_path, crate::queries::lines(dagger.labelled(), 0).as_bytes())?;
+    let mut queries_out = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&queries_path)
+        .with_context(|| format!("cannot open {}", queries_path.display()))?;
     let mut out = std::fs::OpenOptions::new()
         .append(true)
         .open(&records_path)
@@ -119,6 +128,9 @@ pub fn run(
     };
     while !dagger.is_finished() {
         let record = dagger.iterate().with_context(|| format!("run {}", path.display()))?;
+        let new_queries = crate::queries::lines(dagger.labelled(), queries_written);
+        append(&mut queries_out, &queries_path, new_queries.as_bytes())?;
+        queries_written = dagger.labelled().len();
         append(&mut out, &records_path, (record.to_json_line() + "\n").as_bytes())?;
         let (fraction, iteration, total_queries) = (limit_fraction(&record), record.iteration, record.total_queries);
         if record.eval_mean_return.is_some() {
@@ -137,6 +149,9 @@ pub fn run(
             // The records the checkpoint covers reach the disk before it does.
             out.sync_data()
                 .with_context(|| format!("cannot flush {}", records_path.display()))?;
+            queries_out
+                .sync_data()
+                .with_context(|| format!("cannot flush {}", queries_path.display()))?;
             save_checkpoint(&dagger, &config_json, dir)?;
             last_checkpoint = Instant::now();
         }
@@ -154,6 +169,9 @@ pub fn run(
     };
     out.sync_data()
         .with_context(|| format!("cannot flush {}", records_path.display()))?;
+    queries_out
+        .sync_data()
+        .with_context(|| format!("cannot flush {}", queries_path.display()))?;
     crate::export::write_exports(dir.path(), dagger.learner(), dagger.labelled())?;
     dir.finish(dagger.learner(), &summary)?;
     Ok(Outcome::Finished(summary))
@@ -192,11 +210,16 @@ fn read_checkpoint(
 
 /// Prints a warning when the run's query budget, at the bytes one label of its env takes, would
 /// fill more than half of the machine's memory (`cargo xtask bench-memory` measures the sizes).
-fn warn_if_labels_may_not_fit(run: &CheckedRun, seed: u64, path: &std::path::Path) -> anyhow::Result<()> {
+fn warn_if_labels_may_not_fit(
+    run: &CheckedRun,
+    env: &mut dyn il_core::Env,
+    seed: u64,
+    path: &std::path::Path,
+) -> anyhow::Result<()> {
     let (Some(max_labels), Some(memory)) = (run.params().max_queries, crate::bench_memory::machine_memory()) else {
         return Ok(());
     };
-    let bytes = crate::bench_memory::env_bytes_per_label(run.task(), seed)
+    let bytes = crate::bench_memory::env_bytes_per_label(env, seed)
         .with_context(|| format!("run {}: reset", path.display()))?;
     if let Some(warning) = crate::bench_memory::memory_warning(path, max_labels, bytes, memory) {
         eprintln!("{warning}");
@@ -301,7 +324,8 @@ mod tests {
         loop_config.eval_every = 3;
         RunConfig {
             label: "test".into(),
-            env: "point-mass".into(),
+            env: crate::experiment::Source::Task("point-mass".into()),
+            expert: None,
             selector: SelectorConfig::Uniform,
             score_with: Some(SelectorConfig::Qbc {
                 measure: il_select::QbcMeasure::JensenShannon,

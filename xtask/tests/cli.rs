@@ -96,6 +96,14 @@ fn the_quick_reproduction_writes_a_marked_report_with_plots_and_a_rerun_changes_
     };
     let run = quick(&["--jobs", "2"]);
     assert!(run.status.success(), "{}", stderr(&run));
+    // Off a terminal (stderr is a pipe here) every finished run is one plain line.
+    let finished = stderr(&run).lines().filter(|l| l.starts_with("finished ")).count();
+    assert_eq!(finished, 5, "the expert baseline and 4 methods: {}", stderr(&run));
+    assert!(
+        stderr(&run).contains("lunar-lander/uniform/seed-0 in "),
+        "{}",
+        stderr(&run)
+    );
     let report = std::fs::read_to_string(out.join("REPRODUCTION.md")).unwrap();
     assert!(report.contains("QUICK RUN"), "the quick report is marked as such");
     assert!(report.contains("Figure 3.8: LunarLander"), "{report}");
@@ -282,10 +290,18 @@ fn the_commands_that_look_and_measure_print_numbers_that_agree_with_each_other()
     // render writes the image format its extension names.
     let dir = temp_dir("render");
     std::fs::create_dir_all(&dir).unwrap();
-    for (name, magic) in [("play.gif", &b"GIF89a"[..]), ("sheet.png", &b"\x89PNG"[..])] {
+    let images = [
+        ("invaders", "play.gif", &b"GIF89a"[..]),
+        ("invaders", "sheet.png", &b"\x89PNG"[..]),
+        ("lunar-lander", "lander.gif", &b"GIF89a"[..]),
+        ("fetch-push", "push.png", &b"\x89PNG"[..]),
+    ];
+    for (env, name, magic) in images {
         let path = dir.join(name);
         let o = xtask(&[
             "render",
+            "--env",
+            env,
             "--seed",
             "3",
             "--frames",
@@ -302,4 +318,130 @@ fn the_commands_that_look_and_measure_print_numbers_that_agree_with_each_other()
     let o = xtask(&["bench-env", "--env", "point-mass", "--steps", "0"]);
     assert!(!o.status.success());
     assert_eq!(stderr(&o).trim().lines().count(), 1, "{}", stderr(&o));
+}
+
+#[test]
+fn eval_acts_with_a_runs_final_learner_on_the_seeds_it_is_given() {
+    let dir = temp_dir("eval");
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("point-mass.json");
+    let c = serde_json::json!({
+        "label": "eval test",
+        "env": "point-mass",
+        "selector": {"name": "uniform"},
+        "loop": {"iterations": 30, "budget": {"kind": "constant", "per_iteration": 4}, "eval_episodes": 2, "eval_every": 10},
+        "learner": {"obs_shape": [4], "trunk": {"kind": "mlp", "hidden": [32, 32]}, "head": {"kind": "categorical", "classes": 4},
+                    "training": {"max_steps": 40}}
+    });
+    std::fs::write(&config, c.to_string()).unwrap();
+    let run = dir.join("run");
+    let (config, run_s) = (config.to_str().unwrap(), run.to_str().unwrap());
+    let o = xtask(&["eval", "--run", run_s, "--episodes", "3"]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("config.json"),
+        "a folder without a run: {}",
+        stderr(&o)
+    );
+    let o = xtask(&["run", "--config", config, "--seed", "2", "--out", run_s]);
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    let by_run = json_line(&xtask(&[
+        "eval",
+        "--run",
+        run_s,
+        "--episodes",
+        "20",
+        "--seed",
+        "100",
+        "--json",
+    ]));
+    assert_eq!(by_run["episodes"], 20);
+    assert_eq!(by_run["returns"].as_array().unwrap().len(), 20);
+    let learner = run.join("learner.bin");
+    let by_file = json_line(&xtask(&[
+        "eval",
+        "--learner",
+        learner.to_str().unwrap(),
+        "--env",
+        "point-mass",
+        "--episodes",
+        "20",
+        "--seed",
+        "100",
+        "--json",
+    ]));
+    assert_eq!(
+        by_file["returns"], by_run["returns"],
+        "the same learner on the same seeds"
+    );
+    // 120 labels of the exact expert: the learner reaches most goals (a random walk rarely does).
+    let expert = json_line(&xtask(&[
+        "expert-eval",
+        "--env",
+        "point-mass",
+        "--episodes",
+        "20",
+        "--seed",
+        "100",
+        "--json",
+    ]));
+    assert_eq!(expert["success_rate"], 1.0);
+    assert!(by_run["success_rate"].as_f64().unwrap() >= 0.5, "{by_run}");
+
+    // And it can be watched.
+    let sheet = dir.join("learner.png");
+    let o = xtask(&[
+        "render",
+        "--run",
+        run_s,
+        "--seed",
+        "100",
+        "--out",
+        sheet.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("played by learner"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    assert!(std::fs::read(&sheet).unwrap().starts_with(b"\x89PNG"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn expert_eval_takes_another_tasks_built_in_expert_when_its_actions_fit() {
+    let same = json_line(&xtask(&[
+        "expert-eval",
+        "--env",
+        "point-mass",
+        "--expert-of",
+        "point-mass",
+        "--episodes",
+        "4",
+        "--json",
+    ]));
+    let own = json_line(&xtask(&[
+        "expert-eval",
+        "--env",
+        "point-mass",
+        "--episodes",
+        "4",
+        "--json",
+    ]));
+    assert_eq!(same["returns"], own["returns"], "the same expert on the same seeds");
+    let o = xtask(&[
+        "expert-eval",
+        "--env",
+        "point-mass",
+        "--expert-of",
+        "point-mass-continuous",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("--expert-of point-mass-continuous: its built-in expert acts in Box"),
+        "{}",
+        stderr(&o)
+    );
 }

@@ -126,6 +126,12 @@ fn runs_killed_at_random_points_and_rerun_write_what_an_uninterrupted_run_writes
             records(&whole),
             "round {round}: records, wall times aside"
         );
+        let queries = |d: &Path| std::fs::read_to_string(d.join("queries.jsonl")).unwrap();
+        assert_eq!(
+            queries(&killed),
+            queries(&whole),
+            "round {round}: every query once, in order"
+        );
         let left: Vec<_> = std::fs::read_dir(&killed)
             .unwrap()
             .map(|e| e.unwrap().file_name().to_string_lossy().to_string())

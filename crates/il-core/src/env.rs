@@ -1,6 +1,7 @@
 //! The environment contract, after Gymnasium: `reset(seed)` and `step(action)`.
 
 use crate::error::EnvError;
+use crate::frame::Frame;
 use crate::obs::Observation;
 use crate::space::{Action, Space};
 
@@ -92,6 +93,11 @@ pub trait Env {
     fn reset(&mut self, seed: u64) -> Result<Reset, EnvError>;
     /// Applies `action` and advances one step.
     fn step(&mut self, action: &Action) -> Result<Step, EnvError>;
+    /// A picture of the current state for people (`cargo xtask render`, labelling by hand), or
+    /// `None` for an env that cannot draw itself (the default) or has not been reset.
+    fn render(&self) -> Option<Frame> {
+        None
+    }
 }
 
 impl<E: Env + ?Sized> Env for Box<E> {
@@ -106,5 +112,8 @@ impl<E: Env + ?Sized> Env for Box<E> {
     }
     fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
         (**self).step(action)
+    }
+    fn render(&self) -> Option<Frame> {
+        (**self).render()
     }
 }

@@ -12,6 +12,10 @@
 //! | `fetch-reach`, `fetch-push`, `fetch-pick-and-place` | `FetchEnv` | `FetchExpert` |
 //! | `invaders`, `invaders-state` | `Invaders` | `InvadersExpert` |
 //!
+//! [`ExternalEnv`] is any other environment: a program (a Gymnasium env served by the
+//! repository's `python/gym_env.py`, say) speaking the env protocol in JSON lines, with every
+//! reply checked. It has no built-in expert.
+//!
 //! [`task`] finds a [`Task`] by name and builds fresh instances of both; [`tasks`] lists the
 //! compiled-in ones:
 //!
@@ -39,6 +43,10 @@
 //! - `fetch`: `FetchEnv`, `FetchTask`, `FetchExpert` (pulls in rapier3d).
 //! - `invaders`: `Invaders`, `InvadersState`, `InvadersExpert`.
 
+// PointMass uses only discs; the other shapes are for the LunarLander and Fetch pictures.
+#[cfg_attr(not(all(feature = "lunar-lander", feature = "fetch")), allow(dead_code))]
+mod draw;
+mod external;
 #[cfg(feature = "fetch")]
 mod fetch;
 #[cfg(feature = "invaders")]
@@ -51,6 +59,7 @@ mod tasks;
 #[cfg(test)]
 mod golden;
 
+pub use external::{ENV_PROTOCOL, ExternalEnv};
 #[cfg(feature = "fetch")]
 pub use fetch::{FetchEnv, FetchExpert, FetchTask};
 #[cfg(feature = "invaders")]

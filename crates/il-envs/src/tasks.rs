@@ -238,6 +238,20 @@ mod tests {
     }
 
     #[test]
+    fn every_task_passes_il_cores_env_check() {
+        // Random actions, each seed played twice: spaces, bounds, seeding, episode ends.
+        for t in tasks() {
+            let options = il_core::EnvCheckOptions {
+                episodes: 2,
+                first_seed: 0,
+                max_steps: 300,
+            };
+            let report = il_core::check_env(t.env().as_mut(), options).unwrap_or_else(|e| panic!("{}: {e}", t.name()));
+            assert!(report.steps > 0, "{}", t.name());
+        }
+    }
+
+    #[test]
     fn names_are_unique_and_point_mass_is_always_there() {
         let names: Vec<&str> = TASKS.iter().map(|t| t.name).collect();
         let unique: std::collections::BTreeSet<&str> = names.iter().copied().collect();

@@ -5,19 +5,12 @@
 //! (continuous) on its stdout. Its stderr is kept (the last lines) for error messages. This is
 //! how a person at a terminal, a planner or a Python policy becomes an [`Expert`].
 
-use std::collections::VecDeque;
-use std::io::{BufRead, BufReader, Write};
-use std::process::{Child, ChildStdin, Command, Stdio};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
-use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use il_core::{Action, Expert, ExpertError, Query};
+use il_jsonl::{LineProcess, ProcessError};
 
-/// How many of the program's last stderr lines an error message quotes.
-const STDERR_LINES: usize = 5;
-/// How much of a reply or a query an error message quotes.
-const QUOTE_CHARS: usize = 300;
+pub(crate) use il_jsonl::quote;
 
 /// Options of an [`ExternalExpert`].
 #[derive(Clone, Debug, PartialEq)]
@@ -35,16 +28,6 @@ impl Default for ExternalExpertOptions {
     }
 }
 
-/// Why the expert cannot answer any more.
-#[derive(Clone, Debug)]
-enum Dead {
-    Exited(String),
-    TimedOut(Duration),
-    /// It wrote a line that answers no query (the quoted line): replies can no longer be matched
-    /// to queries.
-    OutOfStep(String),
-}
-
 /// A running expert program, spoken to in JSON lines.
 ///
 /// A malformed reply is an error for that query only: the program stays in step (one line per
@@ -54,43 +37,13 @@ enum Dead {
 /// reply spread over several lines, or two replies to one query): before each query, any line
 /// still waiting is such an extra line, and taking it as the next reply would label every later
 /// state with the answer to an earlier one.
+#[derive(Debug)]
 pub struct ExternalExpert {
-    command: String,
-    child: Child,
-    stdin: Option<ChildStdin>,
-    replies: Receiver<std::io::Result<String>>,
-    stderr: Arc<Mutex<VecDeque<String>>>,
-    options: ExternalExpertOptions,
-    dead: Option<Dead>,
+    process: LineProcess,
 }
 
-impl std::fmt::Debug for ExternalExpert {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("ExternalExpert")
-            .field("command", &self.command)
-            .field("options", &self.options)
-            .field("dead", &self.dead)
-            .finish_non_exhaustive()
-    }
-}
-
-/// `s` for an error message: control characters escaped (so the message stays one line), at most
-/// [`QUOTE_CHARS`] characters.
-fn quote(s: &str) -> String {
-    let s = s.trim_end();
-    let mut out = String::new();
-    for (i, c) in s.chars().enumerate() {
-        if i == QUOTE_CHARS {
-            out.push_str("...");
-            break;
-        }
-        if c.is_control() {
-            out.extend(c.escape_default());
-        } else {
-            out.push(c);
-        }
-    }
-    out
+fn expert_error(e: ProcessError) -> ExpertError {
+    ExpertError::new(e.to_string())
 }
 
 /// The action of one reply line, or why the line is not a reply: `{"action": 2}` (an index) or
@@ -115,153 +68,29 @@ fn parse_reply(line: &str) -> Result<Action, String> {
 impl ExternalExpert {
     /// Starts `command` through `sh -c`, so a command line with arguments works as typed.
     pub fn spawn(command: &str, options: ExternalExpertOptions) -> Result<Self, ExpertError> {
-        if command.trim().is_empty() {
-            return Err(ExpertError::new("the external expert command is empty"));
-        }
-        let mut cmd = Command::new("sh");
-        cmd.arg("-c").arg(command);
-        Self::spawn_command(command.to_string(), cmd, options)
+        let process = LineProcess::spawn("expert", command, options.timeout).map_err(expert_error)?;
+        Ok(ExternalExpert { process })
     }
 
     /// Starts a program with its arguments, without a shell.
     pub fn spawn_program(program: &str, args: &[&str], options: ExternalExpertOptions) -> Result<Self, ExpertError> {
-        let mut cmd = Command::new(program);
-        cmd.args(args);
-        let shown = std::iter::once(program)
-            .chain(args.iter().copied())
-            .collect::<Vec<_>>()
-            .join(" ");
-        Self::spawn_command(shown, cmd, options)
-    }
-
-    fn spawn_command(command: String, mut cmd: Command, options: ExternalExpertOptions) -> Result<Self, ExpertError> {
-        if options.timeout.is_zero() {
-            return Err(ExpertError::new(
-                "external expert option `timeout` = 0s: it must be positive",
-            ));
-        }
-        let mut child = cmd
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .map_err(|e| ExpertError::with_source(format!("could not start expert command `{command}`: {e}"), e))?;
-        let stdin = child.stdin.take();
-        let stdout = child.stdout.take().expect("stdout is piped");
-        let stderr_pipe = child.stderr.take().expect("stderr is piped");
-        let (tx, replies) = channel();
-        std::thread::spawn(move || {
-            let mut reader = BufReader::new(stdout);
-            loop {
-                let mut line = String::new();
-                match reader.read_line(&mut line) {
-                    Ok(0) => break,
-                    Ok(_) => {
-                        if tx.send(Ok(line)).is_err() {
-                            break;
-                        }
-                    }
-                    Err(e) => {
-                        let _ = tx.send(Err(e));
-                        break;
-                    }
-                }
-            }
-        });
-        let stderr = Arc::new(Mutex::new(VecDeque::new()));
-        let tail = Arc::clone(&stderr);
-        std::thread::spawn(move || {
-            for line in BufReader::new(stderr_pipe).lines() {
-                let Ok(line) = line else { break };
-                let mut t = tail.lock().unwrap_or_else(|p| p.into_inner());
-                if t.len() == STDERR_LINES {
-                    t.pop_front();
-                }
-                t.push_back(quote(&line));
-            }
-        });
-        Ok(ExternalExpert {
-            command,
-            child,
-            stdin,
-            replies,
-            stderr,
-            options,
-            dead: None,
-        })
+        let process = LineProcess::spawn_program("expert", program, args, options.timeout).map_err(expert_error)?;
+        Ok(ExternalExpert { process })
     }
 
     /// The command line the expert runs.
     pub fn command(&self) -> &str {
-        &self.command
+        self.process.command()
     }
 
     /// Whether the program can still answer queries.
     pub fn is_alive(&self) -> bool {
-        self.dead.is_none()
-    }
-
-    fn stderr_tail(&self) -> String {
-        // Give the stderr reader a moment to collect what a dying program wrote last.
-        std::thread::sleep(Duration::from_millis(50));
-        let t = self.stderr.lock().unwrap_or_else(|p| p.into_inner());
-        if t.is_empty() {
-            "(nothing on stderr)".to_string()
-        } else {
-            format!("stderr: {}", t.iter().cloned().collect::<Vec<_>>().join(" | "))
-        }
-    }
-
-    /// Stops the program and records why; returns the error for the current query.
-    fn die(&mut self, why: Dead, sent: &str) -> ExpertError {
-        self.stdin = None;
-        let _ = self.child.kill();
-        let status = self
-            .child
-            .wait()
-            .map(|s| s.to_string())
-            .unwrap_or_else(|e| e.to_string());
-        let message = match &why {
-            Dead::Exited(what) => format!(
-                "expert `{}` {what} ({status}) after it was sent `{}`; {}",
-                self.command,
-                quote(sent),
-                self.stderr_tail()
-            ),
-            Dead::TimedOut(t) => format!(
-                "expert `{}` did not answer within {t:?} to `{}`; it was stopped and can no longer be used; {}",
-                self.command,
-                quote(sent),
-                self.stderr_tail()
-            ),
-            Dead::OutOfStep(extra) => format!(
-                "expert `{}` wrote `{}`, a line that answers no query (each reply must be exactly one \
-                 line), so its replies can no longer be matched to queries; it was stopped before it \
-                 was sent `{}`; {}",
-                self.command,
-                quote(extra),
-                quote(sent),
-                self.stderr_tail()
-            ),
-        };
-        self.dead = Some(why);
-        ExpertError::new(message)
+        self.process.is_alive()
     }
 }
 
 impl Expert for ExternalExpert {
     fn label(&mut self, query: Query<'_>) -> Result<Action, ExpertError> {
-        if let Some(dead) = &self.dead {
-            let why = match dead {
-                Dead::Exited(what) => what.clone(),
-                Dead::TimedOut(t) => format!("did not answer within {t:?}"),
-                Dead::OutOfStep(extra) => format!("wrote `{}`, a line that answers no query,", quote(extra)),
-            };
-            return Err(ExpertError::new(format!(
-                "expert `{}` is no longer running (it {why} earlier)",
-                self.command
-            )));
-        }
         // Serialised as f32 (shortest round-trip digits), not widened to f64.
         let values = |o: &il_core::Observation| serde_json::to_string(&o.to_vec()).expect("f32 vectors serialise");
         let sent = format!(
@@ -269,50 +98,16 @@ impl Expert for ExternalExpert {
             values(query.obs),
             values(query.expert_obs)
         );
-        if let Ok(Ok(extra)) = self.replies.try_recv() {
-            return Err(self.die(Dead::OutOfStep(extra.trim_end().to_string()), &sent));
-        }
-        let wrote = match self.stdin.as_mut() {
-            Some(stdin) => writeln!(stdin, "{sent}").and_then(|()| stdin.flush()),
-            None => Err(std::io::Error::other("stdin closed")),
-        };
-        if let Err(e) = wrote {
-            return Err(self.die(Dead::Exited(format!("stopped reading its stdin ({e})")), &sent));
-        }
-        let line = match self.replies.recv_timeout(self.options.timeout) {
-            Ok(Ok(line)) => line,
-            Ok(Err(e)) => return Err(self.die(Dead::Exited(format!("broke its stdout ({e})")), &sent)),
-            Err(RecvTimeoutError::Disconnected) => {
-                return Err(self.die(Dead::Exited("exited without answering".into()), &sent));
-            }
-            Err(RecvTimeoutError::Timeout) => return Err(self.die(Dead::TimedOut(self.options.timeout), &sent)),
-        };
+        let line = self.process.ask(&sent).map_err(expert_error)?;
         parse_reply(&line).map_err(|why| {
             ExpertError::new(format!(
                 "expert `{}` replied `{}` to `{}`: {why}; expected one line like {{\"action\": 2}} or \
                  {{\"action\": [0.1, -0.3]}} (the expert is still running)",
-                self.command,
+                self.command(),
                 quote(&line),
                 quote(&sent)
             ))
         })
-    }
-}
-
-impl Drop for ExternalExpert {
-    fn drop(&mut self) {
-        // Closing stdin lets a well-behaved program exit by itself; then make sure it did.
-        self.stdin = None;
-        if self.dead.is_none() {
-            for _ in 0..20 {
-                if matches!(self.child.try_wait(), Ok(Some(_))) {
-                    return;
-                }
-                std::thread::sleep(Duration::from_millis(5));
-            }
-        }
-        let _ = self.child.kill();
-        let _ = self.child.wait();
     }
 }
 
@@ -510,7 +305,7 @@ mod tests {
         // The rest of that reply is still waiting: it must not be taken as the next answer.
         std::thread::sleep(Duration::from_millis(100));
         let err = ask(&mut expert, vec![2.0]).unwrap_err().to_string();
-        assert!(err.contains("a line that answers no query"), "{err}");
+        assert!(err.contains("a line that answers no request"), "{err}");
         assert!(err.contains(r#"wrote `  "action": 2`"#), "{err}");
         let err = ask(&mut expert, vec![3.0]).unwrap_err().to_string();
         assert!(err.contains("is no longer running"), "{err}");

@@ -5,22 +5,28 @@ use std::path::Path;
 
 use anyhow::Context;
 use il_core::{Check, ConfigError, Env, FieldPath, LoopConfig, LoopParams};
-use il_envs::{BoxedEnv, BoxedExpert, Task};
+use il_envs::{BoxedEnv, BoxedExpert};
 use il_nets::{DropoutConfig, HeadConfig, NetConfig, NetLearner, NetParams};
 use il_select::{BoxedSelector, SelectorConfig};
 use serde::{Deserialize, Serialize};
 
 use super::ProtocolConfig;
+use super::task::{RunTask, Source};
 
-/// One run: an env, its built-in expert, a selector, the loop and the learner. This is what each
-/// run folder's `config.json` holds, fully merged.
+/// One run: an env, its expert, a selector, the loop and the learner. This is what each run
+/// folder's `config.json` holds, fully merged.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunConfig {
     /// The name in legends and tables, e.g. `QE-DAgger, uniform`.
     pub label: String,
-    /// Registered environment name (see `cargo xtask expert-eval --help`); its built-in expert labels.
-    pub env: String,
+    /// The environment: a registered task's name (see `cargo xtask expert-eval --help`), or an
+    /// external program speaking the env protocol, `{"cmd": "...", "timeout_s": 30}`.
+    pub env: Source,
+    /// Who labels: absent, the built-in expert of the `env` task; a task's name, that task's
+    /// built-in expert; or a program speaking the expert protocol, `{"cmd": "...", "timeout_s": 10}`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub expert: Option<Source>,
     /// The query selector (`{"name": "all"}` is classic DAgger).
     pub selector: SelectorConfig,
     /// Measure the selected states' utility with this utility selector even when `selector` has
@@ -106,7 +112,7 @@ impl RunConfig {
 pub struct CheckedParts {
     params: LoopParams,
     learner: NetParams,
-    task: &'static Task,
+    task: RunTask,
 }
 
 impl Check for RunConfig {
@@ -121,12 +127,11 @@ impl Check for RunConfig {
                 .field("label")
                 .error(format!("{:?}", self.label), "must not be empty"));
         }
-        let task =
-            il_envs::task(&self.env).map_err(|e| at.field("env").error(format!("{:?}", self.env), e.to_string()))?;
+        let (task, env) = RunTask::check(&self.env, self.expert.as_ref(), at)?;
         let params = self.loop_config.check_at(&at.field("loop"))?;
         build_selector(&self.selector, self.score_with.as_ref(), at)?;
         let learner = self.learner.check_at(&at.field("learner"))?;
-        learner_fits_env(&self.learner, task.env().as_ref(), &at.field("learner"))?;
+        learner_fits_env(&self.learner, env.as_ref(), &at.field("learner"))?;
         let needs_committee = self.selector.has_utility() || self.score_with.is_some();
         if needs_committee && self.learner.dropout == DropoutConfig::None {
             return Err(at.field("learner").field("dropout").error(
@@ -197,14 +202,14 @@ pub struct CheckedRun {
     config: RunConfig,
     params: LoopParams,
     learner: NetParams,
-    task: &'static Task,
+    task: RunTask,
 }
 
 /// The parts of one run, freshly built.
 pub struct Parts {
     /// The environment.
     pub env: BoxedEnv,
-    /// Its built-in expert.
+    /// The expert.
     pub expert: BoxedExpert,
     /// The selector (with its scorer).
     pub selector: BoxedSelector,
@@ -226,9 +231,9 @@ impl CheckedRun {
         &self.params
     }
 
-    /// The env and its built-in expert.
-    pub fn task(&self) -> &'static Task {
-        self.task
+    /// The env and the expert.
+    pub fn task(&self) -> &RunTask {
+        &self.task
     }
 
     /// Builds the env, expert and selector of one run, with the code that checked them.
@@ -239,8 +244,8 @@ impl CheckedRun {
             &FieldPath::root(),
         )?;
         Ok(Parts {
-            env: self.task.env(),
-            expert: self.task.expert(),
+            env: self.task.env()?,
+            expert: self.task.expert()?,
             selector,
         })
     }
@@ -267,7 +272,8 @@ mod tests {
     #[test]
     fn a_method_file_is_its_figure_defaults_with_its_overrides() {
         let (dagger, uniform) = (lunar("dagger"), lunar("uniform"));
-        assert_eq!(dagger.env, "lunar-lander");
+        assert_eq!(dagger.env, Source::Task("lunar-lander".into()));
+        assert_eq!(dagger.expert, None, "the built-in heuristic labels");
         assert_eq!(dagger.selector, SelectorConfig::All);
         assert_eq!(
             dagger.learner.act_passes, 0,
@@ -301,7 +307,7 @@ mod tests {
         assert!(error(&c).contains("`learner.head.classes` = 3"), "{}", error(&c));
 
         let mut c = lunar("uniform");
-        c.env = "lunar-landr".into();
+        c.env = Source::Task("lunar-landr".into());
         assert!(error(&c).contains("`env` = \"lunar-landr\""), "{}", error(&c));
 
         let mut c = lunar("uniform");

@@ -15,6 +15,7 @@ mod expert;
 mod goals;
 mod gripper;
 mod observation;
+mod render;
 mod scene;
 
 #[cfg(test)]
@@ -281,6 +282,10 @@ impl Env for FetchEnv {
 
     fn action_space(&self) -> &Space {
         &self.action_space
+    }
+
+    fn render(&self) -> Option<il_core::Frame> {
+        Some(self.frame())
     }
 
     fn reset(&mut self, seed: u64) -> Result<Reset, EnvError> {

@@ -319,6 +319,12 @@ impl Env for Invaders {
         &self.action_space
     }
 
+    /// The native 210 x 160 frame in its display colours.
+    fn render(&self) -> Option<il_core::Frame> {
+        let rgb = self.native_frame().into_iter().flat_map(render::colour).collect();
+        Some(il_core::Frame::new(WIDTH, HEIGHT, rgb))
+    }
+
     fn reset(&mut self, seed: u64) -> Result<Reset, EnvError> {
         self.rng = SeededRng::seed_from_u64(seed);
         self.sticky_rng = SeededRng::seed_from_u64(seed ^ 0x5_71C4);

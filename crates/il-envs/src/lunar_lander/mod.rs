@@ -7,6 +7,7 @@
 
 mod heuristic;
 mod physics;
+mod render;
 #[cfg(test)]
 mod tests;
 
@@ -57,10 +58,8 @@ pub(crate) const CHUNKS: usize = 11;
 /// Height of the helipad (before smoothing).
 pub(crate) const HELIPAD_Y: f64 = H / 4.0;
 /// Left end of the helipad.
-#[cfg(test)]
 pub(crate) const HELIPAD_X1: f64 = 8.0;
 /// Right end of the helipad.
-#[cfg(test)]
 pub(crate) const HELIPAD_X2: f64 = 12.0;
 /// Time limit in agent steps (the reset's internal step is not counted).
 pub(crate) const MAX_STEPS: usize = 1000;
@@ -334,6 +333,10 @@ impl Env for LunarLander {
 
     fn action_space(&self) -> &Space {
         &self.action_space
+    }
+
+    fn render(&self) -> Option<il_core::Frame> {
+        self.frame()
     }
 
     fn reset(&mut self, seed: u64) -> Result<Reset, EnvError> {

@@ -10,7 +10,7 @@ use super::{
 };
 
 /// The lander hull, in pixels, as in the original.
-const LANDER_POLY: [(f64, f64); 6] = [
+pub(super) const LANDER_POLY: [(f64, f64); 6] = [
     (-14.0, 17.0),
     (-17.0, 0.0),
     (-17.0, -10.0),

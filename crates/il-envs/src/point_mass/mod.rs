@@ -79,6 +79,17 @@ impl Env for PointMass {
         &self.action_space
     }
 
+    /// The square [-1, 1]^2 at 100 pixels per unit: the goal's success radius in light red, its
+    /// centre in red, the point in blue.
+    fn render(&self) -> Option<il_core::Frame> {
+        let px = |p: [f32; 2]| (f64::from(p[0] + 1.0) * 100.0, f64::from(1.0 - p[1]) * 100.0);
+        let mut c = crate::draw::Canvas::new(200, 200, [240, 240, 240]);
+        c.disc(px(self.goal), f64::from(GOAL_RADIUS) * 100.0, [245, 180, 180]);
+        c.disc(px(self.goal), 2.0, [200, 30, 30]);
+        c.disc(px(self.pos), 4.0, [40, 90, 200]);
+        Some(c.into_frame())
+    }
+
     fn reset(&mut self, seed: u64) -> Result<Reset, EnvError> {
         let mut rng = SeededRng::seed_from_u64(seed);
         loop {

@@ -1,0 +1,76 @@
+//! LunarLander's `render`: the 600 x 400 picture Gymnasium draws (black sky over white ground,
+//! the lander and its legs in violet, the helipad's yellow flags), from the physical state.
+
+use il_core::Frame;
+
+use super::physics::LANDER_POLY;
+use super::{CHUNKS, H, HELIPAD_X1, HELIPAD_X2, HELIPAD_Y, LEG_H, LEG_W, LunarLander, SCALE, VIEWPORT_H, VIEWPORT_W};
+use crate::draw::{Canvas, Rgb};
+
+const GROUND: Rgb = [255, 255, 255];
+const SKY: Rgb = [0, 0, 0];
+const BODY: Rgb = [128, 102, 230];
+const LEG_IN_CONTACT: Rgb = [77, 200, 77];
+const POLE: Rgb = [255, 255, 255];
+const FLAG: Rgb = [204, 204, 0];
+
+/// World metres to pixels, `y` from the top.
+fn px(x: f64, y: f64) -> (f64, f64) {
+    (x * SCALE, VIEWPORT_H - y * SCALE)
+}
+
+/// `points` (metres, relative to `origin`) turned by `angle` and placed at `origin`, in pixels.
+fn placed(points: &[(f64, f64)], origin: [f32; 2], angle: f32) -> Vec<(f64, f64)> {
+    let (s, c) = f64::from(angle).sin_cos();
+    points
+        .iter()
+        .map(|&(x, y)| {
+            px(
+                f64::from(origin[0]) + c * x - s * y,
+                f64::from(origin[1]) + s * x + c * y,
+            )
+        })
+        .collect()
+}
+
+impl LunarLander {
+    /// The current state as Gymnasium's `render` draws it; `None` before the first reset. A leg
+    /// touching the ground is drawn green.
+    pub(super) fn frame(&self) -> Option<Frame> {
+        let (terrain, lander) = (self.terrain()?, self.lander_state()?);
+        let mut canvas = Canvas::new(VIEWPORT_W as usize, VIEWPORT_H as usize, GROUND);
+        for i in 0..CHUNKS - 1 {
+            let (x1, y1, x2, y2) = (
+                terrain.chunk_x[i],
+                terrain.smooth_y[i],
+                terrain.chunk_x[i + 1],
+                terrain.smooth_y[i + 1],
+            );
+            canvas.polygon(&[px(x1, y1), px(x2, y2), px(x2, H), px(x1, H)], SKY);
+        }
+        let hull: Vec<(f64, f64)> = LANDER_POLY.iter().map(|&(x, y)| (x / SCALE, y / SCALE)).collect();
+        canvas.polygon(&placed(&hull, lander.position, lander.angle), BODY);
+        let (w, h) = (LEG_W / SCALE, LEG_H / SCALE);
+        for leg in 0..2 {
+            let colour = if lander.leg_contact[leg] { LEG_IN_CONTACT } else { BODY };
+            let corners = [(-w, -h), (w, -h), (w, h), (-w, h)];
+            canvas.polygon(
+                &placed(&corners, lander.leg_positions[leg], lander.leg_angles[leg]),
+                colour,
+            );
+        }
+        for x in [HELIPAD_X1, HELIPAD_X2] {
+            let (bottom, top) = (HELIPAD_Y, HELIPAD_Y + 50.0 / SCALE);
+            canvas.line(px(x, bottom), px(x, top), 1.0, POLE);
+            canvas.polygon(
+                &[
+                    px(x, top),
+                    px(x, top - 10.0 / SCALE),
+                    px(x + 25.0 / SCALE, top - 5.0 / SCALE),
+                ],
+                FLAG,
+            );
+        }
+        Some(canvas.into_frame())
+    }
+}
