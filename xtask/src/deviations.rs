@@ -138,6 +138,23 @@ fn options(config: &Value) -> Vec<(String, String, String, String)> {
 /// Every deviation of `figure`'s runs under `protocol` with `seeds` seeds per method.
 pub fn of_figure(figure: &CheckedFigure, protocol: ProtocolName, seeds: usize) -> anyhow::Result<Vec<Deviation>> {
     let mut out = substitutes(&figure.config.env);
+    // An external expert (`reproduce-figures --expert-cmd`) labels instead of the built-in one.
+    if let Some(expert) = figure.runs.first().and_then(|r| r.config().expert.as_ref()) {
+        let row = Deviation {
+            what: "expert".into(),
+            original: String::new(),
+            ours: format!("{expert} (an external program, `--expert-cmd`)"),
+            methods: "all".into(),
+            why: "chosen on the command line".into(),
+        };
+        match out.iter_mut().find(|d| d.what == "expert") {
+            Some(d) => {
+                d.ours = row.ours;
+                d.why = row.why;
+            }
+            None => out.push(row),
+        }
+    }
     let configs = figure
         .runs
         .iter()
@@ -172,7 +189,12 @@ pub fn of_figure(figure: &CheckedFigure, protocol: ProtocolName, seeds: usize) -
             });
         }
         let mut reference = Figure::read(&experiments_dir().join(&figure.config.id))?;
-        reference.map_runs(|method, c| c.with_protocol(thesis, method));
+        // The expert is the same in both (a `--expert-cmd` row is above): only the protocol differs.
+        let expert = figure.runs.first().and_then(|r| r.config().expert.clone());
+        reference.map_runs(|method, c| crate::experiment::RunConfig {
+            expert: expert.clone(),
+            ..c.with_protocol(thesis, method)
+        });
         for (run, config) in figure.runs.iter().zip(&configs) {
             let Some((_, _, theirs)) = reference.runs.iter().find(|(m, _, _)| m == run.method()) else {
                 continue;
@@ -211,6 +233,7 @@ mod tests {
             protocol,
             quick: false,
             out: None,
+            expert_cmd: None,
         })
         .unwrap()
     }
@@ -227,6 +250,29 @@ mod tests {
             !whats.iter().any(|w| w.starts_with("loop.") || w.starts_with("seeds")),
             "{whats:?}"
         );
+    }
+
+    #[test]
+    fn an_external_expert_is_listed_once_in_place_of_the_built_in_one() {
+        let p = Plan::new(&PlanArgs {
+            figures: vec!["lunar-lander".into()],
+            seeds: None,
+            protocol: ProtocolName::Quick,
+            quick: false,
+            out: Some(std::env::temp_dir().join("qe-deviations-expert")),
+            expert_cmd: Some("python3 my_expert.py".into()),
+        })
+        .unwrap();
+        let d = of_figure(&p.figures[0], ProtocolName::Quick, 1).unwrap();
+        let experts: Vec<&Deviation> = d.iter().filter(|d| d.what == "expert").collect();
+        assert_eq!(experts.len(), 1, "{d:?}");
+        assert_eq!(experts[0].original, "Gymnasium's LunarLander heuristic");
+        assert!(
+            experts[0].ours.starts_with("`python3 my_expert.py`"),
+            "{:?}",
+            experts[0]
+        );
+        assert!(p.figures[0].runs.iter().all(|r| r.config().expert.is_some()));
     }
 
     #[test]

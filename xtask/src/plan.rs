@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::bail;
 
-use crate::experiment::{CheckedFigure, Figure, ProtocolName, experiments_dir, figure_ids};
+use crate::experiment::{CheckedFigure, Figure, Program, ProtocolName, RunConfig, Source, experiments_dir, figure_ids};
 use crate::results::Results;
 
 /// The figures, seeds and settings of `reproduce-figures`.
@@ -25,9 +25,14 @@ pub struct PlanArgs {
     /// Short for `--protocol quick`.
     #[arg(long, conflicts_with = "protocol")]
     pub quick: bool,
-    /// Results folder (default: `results/<protocol>`).
+    /// Results folder (default: `results/<protocol>`; with `--expert-cmd`, give one).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// An external expert (a command speaking the expert protocol, docs/EXTERNAL.md) labels every
+    /// run and plays the expert baseline, instead of each figure's built-in expert. The report
+    /// lists it among the deviations.
+    #[arg(long)]
+    pub expert_cmd: Option<String>,
 }
 
 impl PlanArgs {
@@ -72,12 +77,27 @@ impl Plan {
             bail!("--seeds 0: must be at least 1");
         }
         let protocol = args.protocol();
+        if args.expert_cmd.is_some() && args.out.is_none() {
+            bail!(
+                "--expert-cmd needs --out: runs labelled by another expert are other runs than those of \
+                 results/{protocol}"
+            );
+        }
+        let expert = args.expert_cmd.as_ref().map(|cmd| {
+            Source::Program(Program {
+                cmd: cmd.clone(),
+                timeout_s: None,
+            })
+        });
         let mut figures = Vec::new();
         let mut seeds = Vec::new();
         for id in ids {
             let mut figure = Figure::read(&experiments_dir().join(&id))?;
             let settings = figure.config.protocols.get(protocol).clone();
-            figure.map_runs(|method, c| c.with_protocol(&settings, method));
+            figure.map_runs(|method, c| RunConfig {
+                expert: expert.clone().or(c.expert.clone()),
+                ..c.with_protocol(&settings, method)
+            });
             let figure = figure.check()?;
             seeds.push(args.seeds.unwrap_or(settings.seeds));
             figures.push(figure);
@@ -111,6 +131,7 @@ mod tests {
             protocol,
             quick: false,
             out: None,
+            expert_cmd: None,
         }
     }
 

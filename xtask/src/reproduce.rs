@@ -99,8 +99,9 @@ impl Work for Job<'_> {
                     success_hold: first.success_hold,
                     max_steps: first.max_episode_steps,
                 };
-                let task = il_envs::task(&figure.config.env)?;
-                let (mut env, mut expert) = (task.env(), task.expert());
+                // The runs' env and expert (the figure's built-in one, or --expert-cmd's).
+                let task = figure.runs[0].task();
+                let (mut env, mut expert) = (task.env()?, task.expert()?);
                 let episodes = run_expert_episodes(env.as_mut(), expert.as_mut(), 0, *episodes, limits)
                     .map_err(|e| anyhow::anyhow!("expert baseline of {}: {e}", figure.config.env))?;
                 results.write_baseline(&figure.config.id, &episodes.baseline())?;
@@ -320,6 +321,7 @@ mod tests {
             protocol: ProtocolName::Quick,
             quick: false,
             out: None,
+            expert_cmd: None,
         })
         .unwrap()
     }

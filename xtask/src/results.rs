@@ -13,7 +13,8 @@
 //! ```text
 //!   config.json          the merged, checked run config as run
 //!   lock                 held (flock) by the process running it; free when that process ends
-//!   records.jsonl        one IterationRecord per line, appended and flushed per iteration
+//!   records.jsonl        one IterationRecord per line, its run's id first ("run":
+//!                        "<figure>/<method>/seed-<s>"), appended and flushed per iteration
 //!   queries.jsonl        one line per expert query (number, iteration, driver, answer, state),
 //!                        appended per iteration, rewritten from the checkpoint on a resume
 //!   checkpoint.bin       while unfinished: loop counters and labelled set (see checkpoint.rs)

@@ -98,6 +98,7 @@ pub fn run(
     write_atomically(&records_path, text.as_bytes())?;
 
     let params = run.params();
+    let run_id = run.run_id(seed);
     let mut dagger = QeDagger::new(params.clone(), seed, parts.env, parts.expert, learner, parts.selector);
     if let Some((state, labelled)) = resume {
         dagger = dagger.resume(state, labelled);
@@ -131,7 +132,7 @@ pub fn run(
         let new_queries = crate::queries::lines(dagger.labelled(), queries_written);
         append(&mut queries_out, &queries_path, new_queries.as_bytes())?;
         queries_written = dagger.labelled().len();
-        append(&mut out, &records_path, (record.to_json_line() + "\n").as_bytes())?;
+        append(&mut out, &records_path, record_line(&record, &run_id).as_bytes())?;
         let (fraction, iteration, total_queries) = (limit_fraction(&record), record.iteration, record.total_queries);
         if record.eval_mean_return.is_some() {
             last_evaluated = Some(record);
@@ -175,6 +176,14 @@ pub fn run(
     crate::export::write_exports(dir.path(), dagger.learner(), dagger.labelled())?;
     dir.finish(dagger.learner(), &summary)?;
     Ok(Outcome::Finished(summary))
+}
+
+/// One line of `records.jsonl`: the record with the run's id first (`{"run":"lunar-lander/uniform/seed-0",...}`),
+/// so that concatenated files stay readable; readers of records ignore the field.
+fn record_line(record: &IterationRecord, run_id: &str) -> String {
+    let line = record.to_json_line();
+    let id = serde_json::to_string(run_id).expect("a string serialises");
+    format!("{{\"run\":{id},{}\n", &line[1..])
 }
 
 /// How a call of [`run`] ended.
@@ -361,6 +370,17 @@ mod tests {
         };
         assert_eq!(summary.iterations, 12);
         assert!(whole.is_done() && whole.final_learner_path().is_file());
+        let text = std::fs::read_to_string(whole.records_path()).unwrap();
+        assert!(
+            text.lines()
+                .all(|l| l.starts_with(r#"{"run":"test/seed-5","iteration":"#)),
+            "every record line names its run: {text}"
+        );
+        let figure_run = point_mass_config()
+            .check_as("uniform", Path::new("uniform.json"))
+            .unwrap()
+            .in_figure("point-mass-test");
+        assert_eq!(figure_run.run_id(2), "point-mass-test/uniform/seed-2");
         assert!(!whole.checkpoint_path().exists(), "a finished run keeps no checkpoint");
 
         // Killed after iteration 7's record is written: the checkpoint holds iteration 6.

@@ -124,6 +124,43 @@ fn the_quick_reproduction_writes_a_marked_report_with_plots_and_a_rerun_changes_
         stderr(&again)
     );
     assert_eq!(records(&out), before, "finished runs are not touched");
+
+    // The same reproduction labelled by an external expert: the Python port of the heuristic
+    // answers exactly as the built-in one, so the records are the same, and the report says
+    // which expert labelled.
+    if Command::new("python3").arg("--version").output().is_ok() {
+        let external = temp_dir("quick-external");
+        let script = format!(
+            "python3 {}/../examples/lunar_lander_expert.py",
+            env!("CARGO_MANIFEST_DIR")
+        );
+        let o = xtask(&[
+            "reproduce-figures",
+            "--quick",
+            "--figure",
+            "lunar-lander",
+            "--jobs",
+            "2",
+            "--expert-cmd",
+            &script,
+            "--out",
+            external.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let without_times = |r: String| -> Vec<String> {
+            r.lines()
+                .map(|l| l.split(",\"wall_seconds\"").next().unwrap().to_string())
+                .collect()
+        };
+        assert_eq!(without_times(records(&external)), without_times(before.clone()));
+        let report = std::fs::read_to_string(external.join("REPRODUCTION.md")).unwrap();
+        assert!(report.contains("(an external program, `--expert-cmd`)"), "{report}");
+        std::fs::remove_dir_all(&external).unwrap();
+    } else {
+        eprintln!("skipped the external-expert reproduction: python3 is not on PATH");
+    }
+    let o = xtask(&["reproduce-figures", "--quick", "--expert-cmd", "x"]);
+    assert!(stderr(&o).contains("--expert-cmd needs --out"), "{}", stderr(&o));
     std::fs::remove_dir_all(&out).unwrap();
 }
 

@@ -404,10 +404,11 @@ impl Figure {
                 );
             }
         }
+        let figure = self.config.id.clone();
         let runs = self
             .runs
             .into_iter()
-            .map(|(id, source, run)| run.check_as(&id, &source))
+            .map(|(id, source, run)| Ok(run.check_as(&id, &source)?.in_figure(&figure)))
             .collect::<anyhow::Result<Vec<_>>>()?;
         Ok(CheckedFigure {
             config: self.config,

@@ -100,6 +100,7 @@ impl RunConfig {
         let checked = self.check().with_context(|| source.display().to_string())?;
         Ok(CheckedRun {
             method: method.to_string(),
+            figure: None,
             config: self,
             params: checked.params,
             learner: checked.learner,
@@ -199,6 +200,8 @@ fn learner_fits_env(learner: &NetConfig, env: &dyn Env, at: &FieldPath) -> Resul
 #[derive(Clone, Debug)]
 pub struct CheckedRun {
     method: String,
+    /// The figure the run belongs to, when it was checked as part of one.
+    figure: Option<String>,
     config: RunConfig,
     params: LoopParams,
     learner: NetParams,
@@ -219,6 +222,21 @@ impl CheckedRun {
     /// The method id: the file stem (`dagger`, `uniform`, ...).
     pub fn method(&self) -> &str {
         &self.method
+    }
+
+    /// The same run as a method of figure `figure`.
+    pub fn in_figure(mut self, figure: &str) -> CheckedRun {
+        self.figure = Some(figure.to_string());
+        self
+    }
+
+    /// The id each record line of seed `seed` carries: `lunar-lander/uniform/seed-0` for a
+    /// figure's method, `uniform/seed-0` for a run config alone (its file stem).
+    pub fn run_id(&self, seed: u64) -> String {
+        match &self.figure {
+            Some(figure) => format!("{figure}/{}/seed-{seed}", self.method),
+            None => format!("{}/seed-{seed}", self.method),
+        }
     }
 
     /// The config as checked (what `config.json` holds).
