@@ -40,6 +40,10 @@ pub struct Args {
     /// Seconds between checkpoints of a run.
     #[arg(long, default_value_t = 30.0)]
     pub checkpoint_secs: f64,
+    /// Threads for each run's evaluation episodes (default: the CPU cores the `--jobs` runs at
+    /// once leave, at least 1); the records do not depend on it.
+    #[arg(long)]
+    pub eval_threads: Option<usize>,
 }
 
 /// One unit of work.
@@ -57,6 +61,8 @@ enum Job<'a> {
         seed: u64,
         dir: RunDir,
         checkpoint_every: Duration,
+        /// Threads for its evaluation episodes.
+        eval_threads: usize,
     },
 }
 
@@ -112,9 +118,10 @@ impl Work for Job<'_> {
                 seed,
                 dir,
                 checkpoint_every,
+                eval_threads,
                 ..
             } => {
-                let outcome = runner::run(run, *seed, dir, *checkpoint_every, &mut |p| {
+                let outcome = runner::run(run, *seed, dir, *checkpoint_every, *eval_threads, &mut |p| {
                     bar.set_position((p.fraction * 1000.0) as u64);
                     bar.set_message(runner::progress_message(p));
                     true
@@ -171,6 +178,7 @@ fn jobs_of(plan: &Plan, checkpoint_every: Duration) -> Vec<Job<'_>> {
                     seed,
                     dir: plan.results.run_dir(&figure.config.id, run.method(), seed),
                     checkpoint_every,
+                    eval_threads: 1,
                 });
             }
         }
@@ -240,12 +248,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => all,
     };
     let listed = mine.len();
-    let todo: Vec<Job> = mine.into_iter().filter(|j| !j.is_done()).collect();
+    let mut todo: Vec<Job> = mine.into_iter().filter(|j| !j.is_done()).collect();
     let todo_count = todo.len();
-    let workers = args
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .min(todo_count.max(1));
+    let workers = args.jobs.unwrap_or_else(runner::cores).min(todo_count.max(1));
+    // The cores the runs at once leave free go to their evaluation episodes.
+    let threads = args.eval_threads.unwrap_or((runner::cores() / workers).max(1)).max(1);
+    for job in &mut todo {
+        if let Job::Run { eval_threads, .. } = job {
+            *eval_threads = threads;
+        }
+    }
     warn_if_workers_may_not_fit(&todo, workers)?;
     let started_unix = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)

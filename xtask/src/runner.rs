@@ -48,6 +48,7 @@ pub fn run(
     seed: u64,
     dir: &RunDir,
     checkpoint_every: Duration,
+    eval_threads: usize,
     on_progress: &mut dyn FnMut(&Progress) -> bool,
 ) -> anyhow::Result<Outcome> {
     let path = dir.path();
@@ -102,6 +103,15 @@ pub fn run(
     let mut dagger = QeDagger::new(params.clone(), seed, parts.env, parts.expert, learner, parts.selector);
     if let Some((state, labelled)) = resume {
         dagger = dagger.resume(state, labelled);
+    }
+    // Evaluation episodes on more threads, each with an env of its own (the records are the
+    // same; learners whose evaluation draws random passes evaluate on one thread anyway).
+    let extra = eval_threads.min(params.eval_episodes).saturating_sub(1);
+    if extra > 0 {
+        let envs = (0..extra)
+            .map(|_| run.task().env())
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        dagger = dagger.with_eval_envs(envs);
     }
     // The queries of the labels the run resumes with (none on a fresh start), then each
     // iteration's new ones: the same lines as an uninterrupted run writes.
@@ -270,6 +280,15 @@ pub struct Args {
     /// Seconds between checkpoints.
     #[arg(long, default_value_t = 30.0)]
     pub checkpoint_secs: f64,
+    /// Threads for the evaluation episodes (default: the CPU cores); the records do not depend
+    /// on it.
+    #[arg(long)]
+    pub eval_threads: Option<usize>,
+}
+
+/// The CPU cores of this machine (1 where unknown).
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, usize::from)
 }
 
 /// `cargo xtask run`.
@@ -291,6 +310,7 @@ pub fn run_cli(args: Args) -> anyhow::Result<()> {
         args.seed,
         &RunDir::new(args.out.clone()),
         Duration::from_secs_f64(args.checkpoint_secs),
+        args.eval_threads.unwrap_or_else(cores).max(1),
         &mut |p| {
             bar.set_position((p.fraction * 1000.0) as u64);
             bar.set_message(progress_message(p));
@@ -362,10 +382,43 @@ mod tests {
     }
 
     #[test]
+    fn evaluation_on_more_threads_writes_the_same_records_and_learner() {
+        // MC dropout evaluates the deterministic net, so its episodes can go to other threads.
+        let mut c = point_mass_config();
+        c.loop_config.eval_episodes = 7;
+        c.loop_config.eval_every = 2;
+        let run = c.check_as("test", Path::new("test.json")).unwrap();
+        let (one, three) = (temp_dir("eval-one"), temp_dir("eval-three"));
+        for (dir, threads) in [(&one, 1), (&three, 3)] {
+            let outcome = self::run(&run, 4, dir, Duration::ZERO, threads, &mut |_| true).unwrap();
+            assert!(matches!(outcome, Outcome::Finished(_)));
+        }
+        let evaluated = one
+            .records()
+            .unwrap()
+            .iter()
+            .filter(|r| r.eval_mean_return.is_some())
+            .count();
+        assert!(evaluated >= 6, "every other iteration of 12 is evaluated: {evaluated}");
+        assert_eq!(
+            without_wall_time(one.records().unwrap()),
+            without_wall_time(three.records().unwrap())
+        );
+        assert_eq!(
+            std::fs::read(one.final_learner_path()).unwrap(),
+            std::fs::read(three.final_learner_path()).unwrap(),
+            "the learner is left as the one-thread run leaves it"
+        );
+        for dir in [one, three] {
+            std::fs::remove_dir_all(dir.path()).unwrap();
+        }
+    }
+
+    #[test]
     fn a_run_killed_midway_and_rerun_writes_what_an_uninterrupted_run_writes() {
         let config = point_mass_run();
         let whole = temp_dir("whole");
-        let Outcome::Finished(summary) = run(&config, 5, &whole, Duration::ZERO, &mut |_| true).unwrap() else {
+        let Outcome::Finished(summary) = run(&config, 5, &whole, Duration::ZERO, 1, &mut |_| true).unwrap() else {
             panic!("the run finishes")
         };
         assert_eq!(summary.iterations, 12);
@@ -385,9 +438,9 @@ mod tests {
 
         // Killed after iteration 7's record is written: the checkpoint holds iteration 6.
         let killed = temp_dir("killed");
-        let stopped = run(&config, 5, &killed, Duration::ZERO, &mut |p| p.iteration < 4).unwrap();
+        let stopped = run(&config, 5, &killed, Duration::ZERO, 1, &mut |p| p.iteration < 4).unwrap();
         assert_eq!(stopped, Outcome::Stopped);
-        let stopped = run(&config, 5, &killed, Duration::ZERO, &mut |p| p.iteration < 7).unwrap();
+        let stopped = run(&config, 5, &killed, Duration::ZERO, 1, &mut |p| p.iteration < 7).unwrap();
         assert_eq!(stopped, Outcome::Stopped);
         assert_eq!(killed.records().unwrap().len(), 7);
         // A kill can also cut the last line short.
@@ -397,7 +450,7 @@ mod tests {
             .unwrap();
         f.write_all(b"{\"iteration\": 8, \"tot").unwrap();
         drop(f);
-        let Outcome::Finished(resumed) = run(&config, 5, &killed, Duration::ZERO, &mut |_| true).unwrap() else {
+        let Outcome::Finished(resumed) = run(&config, 5, &killed, Duration::ZERO, 1, &mut |_| true).unwrap() else {
             panic!("the resumed run finishes")
         };
         assert_eq!(resumed.total_queries, summary.total_queries);
@@ -416,12 +469,12 @@ mod tests {
         assert!(a.iter().skip(1).all(|r| r.mean_utility.is_some()), "{a:?}");
 
         // A finished run is skipped, and a different config in the same folder is refused.
-        let again = run(&config, 5, &whole, Duration::ZERO, &mut |_| panic!("reran")).unwrap();
+        let again = run(&config, 5, &whole, Duration::ZERO, 1, &mut |_| panic!("reran")).unwrap();
         assert_eq!(again, Outcome::Finished(summary));
         let mut other = point_mass_config();
         other.label = "other".into();
         let other = other.check_as("other", Path::new("other.json")).unwrap();
-        let e = run(&other, 5, &whole, Duration::ZERO, &mut |_| true)
+        let e = run(&other, 5, &whole, Duration::ZERO, 1, &mut |_| true)
             .unwrap_err()
             .to_string();
         assert!(e.contains("different config"), "{e}");
@@ -435,7 +488,7 @@ mod tests {
         let config = point_mass_run();
         let dir = temp_dir("locked");
         let holder = dir.try_lock().unwrap().unwrap();
-        let busy = run(&config, 5, &dir, Duration::ZERO, &mut |_| panic!("ran a held run")).unwrap();
+        let busy = run(&config, 5, &dir, Duration::ZERO, 1, &mut |_| panic!("ran a held run")).unwrap();
         let Outcome::Busy(message) = busy else {
             panic!("{busy:?}")
         };
@@ -445,7 +498,7 @@ mod tests {
         );
         drop(holder);
         assert!(matches!(
-            run(&config, 5, &dir, Duration::ZERO, &mut |_| true).unwrap(),
+            run(&config, 5, &dir, Duration::ZERO, 1, &mut |_| true).unwrap(),
             Outcome::Finished(_)
         ));
         std::fs::remove_dir_all(dir.path()).unwrap();
@@ -455,14 +508,14 @@ mod tests {
     fn a_corrupt_checkpoint_restarts_the_run_and_it_ends_as_an_uninterrupted_one() {
         let config = point_mass_run();
         let whole = temp_dir("whole-for-corrupt");
-        run(&config, 7, &whole, Duration::ZERO, &mut |_| true).unwrap();
+        run(&config, 7, &whole, Duration::ZERO, 1, &mut |_| true).unwrap();
         let dir = temp_dir("corrupt");
-        run(&config, 7, &dir, Duration::ZERO, &mut |p| p.iteration < 6).unwrap();
+        run(&config, 7, &dir, Duration::ZERO, 1, &mut |p| p.iteration < 6).unwrap();
         let mut bytes = std::fs::read(dir.checkpoint_path()).unwrap();
         let middle = bytes.len() / 2;
         bytes[middle] ^= 0xff;
         std::fs::write(dir.checkpoint_path(), bytes).unwrap();
-        let Outcome::Finished(s) = run(&config, 7, &dir, Duration::ZERO, &mut |_| true).unwrap() else {
+        let Outcome::Finished(s) = run(&config, 7, &dir, Duration::ZERO, 1, &mut |_| true).unwrap() else {
             panic!("the run finishes")
         };
         assert_eq!(s.iterations, 12);

@@ -11,9 +11,9 @@ use crate::data::{Driver, LabelledSet, Pool, PoolEntry};
 use crate::env::Env;
 use crate::error::LoopError;
 use crate::expert::Expert;
-use crate::learner::Learner;
+use crate::learner::{Learner, Policy};
 use crate::record::IterationRecord;
-use crate::rollout::{EpisodeLimits, StepView, run_episode};
+use crate::rollout::{Episode, EpisodeLimits, StepView, run_episode};
 use crate::seeds::{SeedStreams, Stream};
 use crate::select::{Selection, Selector};
 
@@ -55,6 +55,8 @@ pub struct QeDagger<E, X, L, S> {
     labelled: LabelledSet,
     state: LoopState,
     clock: Instant,
+    /// Extra environments for evaluation episodes in parallel (see `with_eval_envs`).
+    eval_envs: Vec<Box<dyn Env + Send>>,
 }
 
 impl<E: Env, X: Expert, L: Learner, S: Selector> QeDagger<E, X, L, S> {
@@ -70,7 +72,17 @@ impl<E: Env, X: Expert, L: Learner, S: Selector> QeDagger<E, X, L, S> {
             labelled: LabelledSet::new(),
             state: LoopState::default(),
             clock: Instant::now(),
+            eval_envs: Vec::new(),
         }
+    }
+
+    /// Extra environments on which evaluation episodes run in parallel threads, one thread each
+    /// beside the loop's own, when the learner offers an [`Learner::eval_policy`] (otherwise they
+    /// are not used). Each must be the loop's env built the same way: the records are then those
+    /// of a sequential run, bit for bit.
+    pub fn with_eval_envs(mut self, envs: Vec<Box<dyn Env + Send>>) -> Self {
+        self.eval_envs = envs;
+        self
     }
 
     /// Continues a run from a checkpoint: its counters and labelled set (labels of iterations
@@ -293,21 +305,51 @@ impl<E: Env, X: Expert, L: Learner, S: Selector> QeDagger<E, X, L, S> {
     }
 
     /// Evaluates the greedy learner for the configured number of episodes, on the seeds of
-    /// iteration `iteration` of the evaluation stream.
+    /// iteration `iteration` of the evaluation stream (in parallel where `with_eval_envs` gave
+    /// environments and the learner an [`Learner::eval_policy`]; the numbers are the same).
     pub fn evaluate(&mut self, iteration: usize) -> Result<EvalSummary, LoopError> {
         let n = self.params.eval_episodes;
+        let seeds: Vec<u64> = (0..n)
+            .map(|ep| self.seeds.seed(Stream::Evaluation, iteration as u64, ep as u64))
+            .collect();
+        let limits = self.limits();
+        let context = |ep: usize| format!("iteration {iteration}, evaluation episode {ep}");
+        let workers = (1 + self.eval_envs.len()).min(n);
+        let policies: Option<Vec<Box<dyn Policy + Send>>> = if workers > 1 {
+            (0..workers).map(|_| self.learner.eval_policy()).collect()
+        } else {
+            None
+        };
+        let episodes: Vec<Result<Episode, LoopError>> = match policies {
+            Some(policies) => {
+                let main_env: &mut dyn Env = &mut self.env;
+                let envs = &mut self.eval_envs[..workers - 1];
+                parallel_episodes(main_env, envs, policies, &seeds, limits, &context)
+            }
+            None => {
+                let mut out = Vec::with_capacity(n);
+                for (ep, &seed) in seeds.iter().enumerate() {
+                    let context = context(ep);
+                    let learner = &mut self.learner;
+                    let episode = run_episode(&mut self.env, seed, limits, &context, |view| {
+                        learner.act_eval(view.obs).map_err(|source| LoopError::Learner {
+                            context: format!("{context}, step {}", view.step),
+                            source,
+                        })
+                    });
+                    let failed = episode.is_err();
+                    out.push(episode);
+                    if failed {
+                        break;
+                    }
+                }
+                out
+            }
+        };
         let (mut total, mut length, mut successes, mut flagged) = (0.0, 0, 0, 0);
-        for ep in 0..n {
-            let seed = self.seeds.seed(Stream::Evaluation, iteration as u64, ep as u64);
-            let context = format!("iteration {iteration}, evaluation episode {ep}");
-            let limits = self.limits();
-            let learner = &mut self.learner;
-            let episode = run_episode(&mut self.env, seed, limits, &context, |view| {
-                learner.act_eval(view.obs).map_err(|source| LoopError::Learner {
-                    context: format!("{context}, step {}", view.step),
-                    source,
-                })
-            })?;
+        // In episode order, so the sums are those of a sequential evaluation, bit for bit.
+        for episode in episodes {
+            let episode = episode?;
             total += episode.total_reward;
             length += episode.length;
             if let Some(s) = episode.success {
@@ -374,4 +416,51 @@ impl<E: Env, X: Expert, L: Learner, S: Selector> QeDagger<E, X, L, S> {
         }
         Ok(())
     }
+}
+/// Plays episode `ep` of `seeds` on worker `ep % workers`: worker 0 on `main_env` in this thread,
+/// worker `w` on `envs[w - 1]` in a thread of its own, each with its own policy. The results come
+/// back in episode order.
+fn parallel_episodes(
+    main_env: &mut dyn Env,
+    envs: &mut [Box<dyn Env + Send>],
+    mut policies: Vec<Box<dyn Policy + Send>>,
+    seeds: &[u64],
+    limits: EpisodeLimits,
+    context: &(dyn Fn(usize) -> String + Sync),
+) -> Vec<Result<Episode, LoopError>> {
+    let workers = policies.len();
+    let play = |env: &mut dyn Env, policy: &mut Box<dyn Policy + Send>, w: usize| {
+        (w..seeds.len())
+            .step_by(workers)
+            .map(|ep| {
+                let context = context(ep);
+                let episode = run_episode(env, seeds[ep], limits, &context, |view| {
+                    policy.act(view.obs).map_err(|source| LoopError::Learner {
+                        context: format!("{context}, step {}", view.step),
+                        source,
+                    })
+                });
+                (ep, episode)
+            })
+            .collect::<Vec<_>>()
+    };
+    let mut first = policies.remove(0);
+    let mut played: Vec<(usize, Result<Episode, LoopError>)> = std::thread::scope(|scope| {
+        let handles: Vec<_> = envs
+            .iter_mut()
+            .zip(policies.iter_mut())
+            .enumerate()
+            .map(|(i, (env, policy))| {
+                let play = &play;
+                scope.spawn(move || play(env.as_mut(), policy, i + 1))
+            })
+            .collect();
+        let mut all = play(main_env, &mut first, 0);
+        for h in handles {
+            all.extend(h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)));
+        }
+        all
+    });
+    played.sort_by_key(|(ep, _)| *ep);
+    played.into_iter().map(|(_, e)| e).collect()
 }

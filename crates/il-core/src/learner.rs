@@ -43,6 +43,15 @@ pub trait Learner: Policy {
     fn act_eval(&mut self, obs: &Observation) -> Result<Action, LearnerError> {
         self.act(obs)
     }
+
+    /// A copy of the evaluation rule for other threads: a policy that acts exactly as
+    /// [`Learner::act_eval`] would now, and whose use leaves this learner as it is; or `None` (the
+    /// default) where evaluation draws from a stream of its own or the learner cannot be copied.
+    /// With one, [`QeDagger`](crate::QeDagger) plays evaluation episodes on the extra
+    /// environments of `with_eval_envs` in parallel, and records the same numbers.
+    fn eval_policy(&self) -> Option<Box<dyn Policy + Send>> {
+        None
+    }
 }
 
 impl<P: Policy + ?Sized> Policy for Box<P> {
@@ -60,6 +69,9 @@ impl<L: Learner + ?Sized> Learner for Box<L> {
     }
     fn act_eval(&mut self, obs: &Observation) -> Result<Action, LearnerError> {
         (**self).act_eval(obs)
+    }
+    fn eval_policy(&self) -> Option<Box<dyn Policy + Send>> {
+        (**self).eval_policy()
     }
 }
 

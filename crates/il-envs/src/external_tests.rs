@@ -220,6 +220,27 @@ fn a_program_that_dies_or_hangs_mid_episode_is_named_with_the_step_and_its_stder
 }
 
 #[test]
+fn an_env_that_floods_stderr_still_answers_and_its_errors_stay_short() {
+    // 2 MB of stderr before the hello and per step, then an exit: the pipe is drained (or the
+    // program would block) and the error quotes a bounded tail.
+    let flood = "head -c 2000000 /dev/zero | tr '\\0' x | fold -w 100 >&2";
+    let step = r#"{"obs": [0, 0], "reward": 1, "terminated": false, "truncated": false}"#;
+    let hello = HELLO;
+    let script = format!(
+        "{flood}; echo '{hello}'; read l; echo '{{\"obs\": [0, 0]}}'; read l; {flood}; echo '{step}'; read l; {flood}; exit 5"
+    );
+    let mut env = ExternalEnv::spawn(&script, Duration::from_secs(10)).unwrap();
+    env.reset(1).unwrap();
+    assert_eq!(env.step(&Action::Discrete(0)).unwrap().reward, 1.0);
+    let err = env.step(&Action::Discrete(0)).unwrap_err().to_string();
+    assert!(
+        err.starts_with("step 1 after reset(seed 1): ") && err.contains("exit status: 5"),
+        "{err}"
+    );
+    assert!(err.len() < 3_000, "the error quotes {} bytes", err.len());
+}
+
+#[test]
 fn an_action_outside_the_space_is_refused_before_it_is_sent() {
     // The program would answer anything; the action never reaches it.
     let mut env = spawn(HELLO, &[r#"{"obs": [0, 0]}"#]).unwrap();

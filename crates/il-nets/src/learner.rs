@@ -571,4 +571,27 @@ impl Learner for NetLearner {
     fn act_eval(&mut self, obs: &Observation) -> Result<Action, LearnerError> {
         Ok(self.greedy_eval(obs)?)
     }
+
+    /// A copy of the net for evaluation on other threads, where evaluation is the deterministic
+    /// net (the original's rule for MC dropout, and every net without dropout); `None` where it
+    /// draws dropout passes from the learner's evaluation stream (concrete dropout), whose order
+    /// a parallel evaluation would change.
+    fn eval_policy(&self) -> Option<Box<dyn Policy + Send>> {
+        let deterministic = self.params.eval_passes() == 0 || matches!(self.config().dropout, DropoutConfig::None);
+        if !deterministic {
+            return None;
+        }
+        let mut copy = NetLearner::from_params(self.params.clone(), self.seed);
+        copy.set_model(self.model.clone());
+        Some(Box::new(EvalCopy(copy)))
+    }
+}
+
+/// A [`NetLearner`]'s deterministic evaluation rule on a copy of its net (`Learner::eval_policy`).
+struct EvalCopy(NetLearner);
+
+impl Policy for EvalCopy {
+    fn act(&mut self, obs: &Observation) -> Result<Action, LearnerError> {
+        Ok(self.0.greedy_eval(obs)?)
+    }
 }

@@ -207,6 +207,30 @@ impl il_core::Learner for TwoRules {
     }
 }
 
+/// An env that fails if it is ever used.
+struct Unused(il_core::Space);
+
+impl Default for Unused {
+    fn default() -> Self {
+        Unused(il_core::Space::discrete(1).unwrap())
+    }
+}
+
+impl il_core::Env for Unused {
+    fn observation_space(&self) -> &il_core::Space {
+        &self.0
+    }
+    fn action_space(&self) -> &il_core::Space {
+        &self.0
+    }
+    fn reset(&mut self, _: u64) -> Result<il_core::Reset, il_core::EnvError> {
+        Err(il_core::EnvError::Other("the evaluation env was used".into()))
+    }
+    fn step(&mut self, _: &il_core::Action) -> Result<il_core::Step, il_core::EnvError> {
+        Err(il_core::EnvError::Other("the evaluation env was used".into()))
+    }
+}
+
 #[test]
 fn roll_outs_act_by_the_roll_out_rule_and_evaluations_by_the_evaluation_rule() {
     let learner = TwoRules::default();
@@ -220,7 +244,9 @@ fn roll_outs_act_by_the_roll_out_rule_and_evaluations_by_the_evaluation_rule() {
         CountingExpert::new(),
         learner,
         Correct::new(Kind::FirstB),
-    );
+    )
+    // A learner without `eval_policy` evaluates on the loop's thread, whatever envs are offered.
+    .with_eval_envs(vec![Box::new(Unused::default())]);
     let mut records = Vec::new();
     run.run(|r| records.push(r.clone())).unwrap();
     let rolled: usize = records.iter().map(|r| r.train_steps).sum();
