@@ -16,6 +16,7 @@ mod experts;
 mod export;
 mod export_csv;
 mod files;
+mod human_expert;
 mod plan;
 mod plot;
 mod profile;
@@ -48,6 +49,9 @@ enum Cmd {
     /// Run a trained learner (a run folder's, or a saved one) for N episodes and summarise its
     /// returns, on the same seeds as expert-eval.
     Eval(eval::Args),
+    /// Be the expert as a person: answer the expert protocol's queries at the terminal, each
+    /// state drawn as a PNG, every answer cached so a rerun asks nothing twice.
+    HumanExpert(human_expert::Args),
     /// Check an env (registered or external) as the loop relies on it: spaces, bounds, seeding
     /// bit for bit, episode ends.
     CheckEnv(check_env::Args),
@@ -104,6 +108,7 @@ fn try_main() -> anyhow::Result<()> {
         Cmd::ExpertEval(args) => expert_eval::run(args),
         Cmd::Eval(args) => eval::run(args),
         Cmd::CheckEnv(args) => check_env::run(args),
+        Cmd::HumanExpert(args) => human_expert::run(args),
         Cmd::BenchEnv(args) => bench_env::run(args),
         Cmd::BenchMemory(args) => bench_memory::run(args),
         Cmd::Render(args) => render::run(args),

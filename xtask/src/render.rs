@@ -245,7 +245,7 @@ fn write_gif(out: impl std::io::Write, images: &[Frame], delay: u16) -> anyhow::
 }
 
 /// A contact sheet of up to 16 images spread evenly over the episode, 4 per row.
-fn write_png(out: impl std::io::Write, images: &[Frame]) -> anyhow::Result<usize> {
+pub(crate) fn write_png(out: impl std::io::Write, images: &[Frame]) -> anyhow::Result<usize> {
     let n = images.len().min(16);
     let picks: Vec<&Frame> = (0..n)
         .map(|i| &images[i * (images.len() - 1) / (n - 1).max(1)])

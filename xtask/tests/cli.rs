@@ -482,3 +482,60 @@ fn expert_eval_takes_another_tasks_built_in_expert_when_its_actions_fit() {
         stderr(&o)
     );
 }
+
+#[test]
+fn a_person_answers_each_query_once_with_its_picture_and_a_rerun_reads_the_cache() {
+    let dir = temp_dir("human");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (cache, pictures) = (dir.join("answers.jsonl"), dir.join("pictures"));
+    let (answers, prompts) = (dir.join("typed.txt"), dir.join("shown.txt"));
+    let queries = concat!(
+        r#"{"obs":[0.1,0.2,0.5,-0.5],"expert_obs":[0.1,0.2,0.5,-0.5]}"#,
+        "\n",
+        r#"{"obs":[-0.7,0.0,0.3,0.3],"expert_obs":[-0.7,0.0,0.3,0.3]}"#,
+        "\n"
+    );
+    let ask = |typed: &str| {
+        std::fs::write(&answers, typed).unwrap();
+        let mut child = Command::new(env!("CARGO_BIN_EXE_xtask"))
+            .args(["human-expert", "--env", "point-mass", "--cache"])
+            .arg(&cache)
+            .arg("--answers")
+            .arg(&answers)
+            .arg("--prompts")
+            .arg(&prompts)
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        use std::io::Write;
+        child.stdin.take().unwrap().write_all(queries.as_bytes()).unwrap();
+        child.wait_with_output().unwrap()
+    };
+    std::fs::write(&prompts, "").unwrap();
+    // A wrong answer is asked again; a name is as good as a number.
+    let o = ask("7\n2\n-x\n");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(String::from_utf8_lossy(&o.stdout), "{\"action\":2}\n{\"action\":1}\n");
+    let shown = std::fs::read_to_string(&prompts).unwrap();
+    assert!(
+        shown.contains("query 1: the state is drawn in") && shown.contains("query-1.png"),
+        "{shown}"
+    );
+    assert!(
+        shown.contains("0 +x, 1 -x, 2 +y, 3 -y") && shown.contains("not in 0..4; again"),
+        "{shown}"
+    );
+    assert!(
+        std::fs::read(pictures.join("query-2.png"))
+            .unwrap()
+            .starts_with(b"\x89PNG")
+    );
+    // Rerun after an interruption: nothing is asked again.
+    let o = ask("");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(String::from_utf8_lossy(&o.stdout), "{\"action\":2}\n{\"action\":1}\n");
+    assert_eq!(std::fs::read_to_string(&cache).unwrap().lines().count(), 2);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

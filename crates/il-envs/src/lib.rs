@@ -53,6 +53,7 @@ mod fetch;
 mod invaders;
 #[cfg(feature = "lunar-lander")]
 mod lunar_lander;
+mod pictures;
 mod point_mass;
 mod tasks;
 
@@ -66,6 +67,7 @@ pub use fetch::{FetchEnv, FetchExpert, FetchTask};
 pub use invaders::{Formation, Invaders, InvadersExpert, InvadersState, ObsKind, STICKY_ACTIONS};
 #[cfg(feature = "lunar-lander")]
 pub use lunar_lander::{LanderState, LunarLander, LunarLanderHeuristic, RewardParts, SolverSettings, Terrain};
+pub use pictures::{action_names, draw_observation};
 pub use point_mass::{PointMass, PointMassExpert};
 pub use tasks::{BoxedEnv, BoxedExpert, Task, UnknownTask, task, tasks};
 

@@ -32,6 +32,7 @@ use scene::BlockState;
 use scene::Scene;
 
 pub use expert::FetchExpert;
+pub(crate) use render::draw;
 
 /// Which of the three tasks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

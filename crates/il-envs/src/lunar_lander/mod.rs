@@ -18,6 +18,7 @@ use il_core::{Action, Env, EnvError, Observation, Reset, SeededRng, Space, Step}
 use rapier2d::prelude::*;
 
 use physics::TIME_TO_SLEEP;
+pub(crate) use render::draw_observation;
 
 /// Physics steps per second (one physics step per env step).
 pub(crate) const FPS: f64 = 50.0;

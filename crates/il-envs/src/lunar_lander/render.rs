@@ -74,3 +74,47 @@ impl LunarLander {
         Some(canvas.into_frame())
     }
 }
+
+/// A picture of a LunarLander observation (8 values): the lander where the observation puts it,
+/// over flat ground at the helipad's height (the terrain is not in the observation), its legs at
+/// their rest splay, green where the observation says they touch.
+pub(crate) fn draw_observation(obs: &[f32]) -> Frame {
+    let x = f64::from(obs[0]) * (VIEWPORT_W / SCALE / 2.0) + VIEWPORT_W / SCALE / 2.0;
+    let y = f64::from(obs[1]) * (H / 2.0) + HELIPAD_Y + super::LEG_DOWN / SCALE;
+    let angle = obs[4];
+    let mut canvas = Canvas::new(VIEWPORT_W as usize, VIEWPORT_H as usize, GROUND);
+    canvas.polygon(
+        &[
+            px(0.0, HELIPAD_Y),
+            px(VIEWPORT_W / SCALE, HELIPAD_Y),
+            px(VIEWPORT_W / SCALE, H),
+            px(0.0, H),
+        ],
+        SKY,
+    );
+    let origin = [x as f32, y as f32];
+    let hull: Vec<(f64, f64)> = LANDER_POLY.iter().map(|&(x, y)| (x / SCALE, y / SCALE)).collect();
+    canvas.polygon(&placed(&hull, origin, angle), BODY);
+    let (w, h) = (LEG_W / SCALE, LEG_H / SCALE);
+    for (leg, side) in [(0usize, 1.0f64), (1, -1.0)] {
+        let colour = if obs[6 + leg] > 0.5 { LEG_IN_CONTACT } else { BODY };
+        let (s, c) = f64::from(angle).sin_cos();
+        let (ox, oy) = (side * super::LEG_AWAY / SCALE, -super::LEG_DOWN / SCALE);
+        let at = [(x + c * ox - s * oy) as f32, (y + s * ox + c * oy) as f32];
+        let corners = [(-w, -h), (w, -h), (w, h), (-w, h)];
+        canvas.polygon(&placed(&corners, at, angle + (side * 0.5) as f32), colour);
+    }
+    for x in [HELIPAD_X1, HELIPAD_X2] {
+        let (bottom, top) = (HELIPAD_Y, HELIPAD_Y + 50.0 / SCALE);
+        canvas.line(px(x, bottom), px(x, top), 1.0, POLE);
+        canvas.polygon(
+            &[
+                px(x, top),
+                px(x, top - 10.0 / SCALE),
+                px(x + 25.0 / SCALE, top - 5.0 / SCALE),
+            ],
+            FLAG,
+        );
+    }
+    canvas.into_frame()
+}

@@ -70,6 +70,16 @@ impl PointMass {
     }
 }
 
+/// The square [-1, 1]^2 at 100 pixels per unit with the point at `pos` and the goal at `goal`.
+pub(crate) fn draw(pos: [f32; 2], goal: [f32; 2]) -> il_core::Frame {
+    let px = |p: [f32; 2]| (f64::from(p[0] + 1.0) * 100.0, f64::from(1.0 - p[1]) * 100.0);
+    let mut c = crate::draw::Canvas::new(200, 200, [240, 240, 240]);
+    c.disc(px(goal), f64::from(GOAL_RADIUS) * 100.0, [245, 180, 180]);
+    c.disc(px(goal), 2.0, [200, 30, 30]);
+    c.disc(px(pos), 4.0, [40, 90, 200]);
+    c.into_frame()
+}
+
 impl Env for PointMass {
     fn observation_space(&self) -> &Space {
         &self.obs_space
@@ -82,12 +92,7 @@ impl Env for PointMass {
     /// The square [-1, 1]^2 at 100 pixels per unit: the goal's success radius in light red, its
     /// centre in red, the point in blue.
     fn render(&self) -> Option<il_core::Frame> {
-        let px = |p: [f32; 2]| (f64::from(p[0] + 1.0) * 100.0, f64::from(1.0 - p[1]) * 100.0);
-        let mut c = crate::draw::Canvas::new(200, 200, [240, 240, 240]);
-        c.disc(px(self.goal), f64::from(GOAL_RADIUS) * 100.0, [245, 180, 180]);
-        c.disc(px(self.goal), 2.0, [200, 30, 30]);
-        c.disc(px(self.pos), 4.0, [40, 90, 200]);
-        Some(c.into_frame())
+        Some(draw(self.pos, self.goal))
     }
 
     fn reset(&mut self, seed: u64) -> Result<Reset, EnvError> {
