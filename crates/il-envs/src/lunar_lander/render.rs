@@ -59,18 +59,7 @@ impl LunarLander {
                 colour,
             );
         }
-        for x in [HELIPAD_X1, HELIPAD_X2] {
-            let (bottom, top) = (HELIPAD_Y, HELIPAD_Y + 50.0 / SCALE);
-            canvas.line(px(x, bottom), px(x, top), 1.0, POLE);
-            canvas.polygon(
-                &[
-                    px(x, top),
-                    px(x, top - 10.0 / SCALE),
-                    px(x + 25.0 / SCALE, top - 5.0 / SCALE),
-                ],
-                FLAG,
-            );
-        }
+        helipad_flags(&mut canvas);
         Some(canvas.into_frame())
     }
 }
@@ -104,6 +93,12 @@ pub(crate) fn draw_observation(obs: &[f32]) -> Frame {
         let corners = [(-w, -h), (w, -h), (w, h), (-w, h)];
         canvas.polygon(&placed(&corners, at, angle + (side * 0.5) as f32), colour);
     }
+    helipad_flags(&mut canvas);
+    canvas.into_frame()
+}
+
+/// The helipad's two flags: a white pole and a yellow pennant each.
+fn helipad_flags(canvas: &mut Canvas) {
     for x in [HELIPAD_X1, HELIPAD_X2] {
         let (bottom, top) = (HELIPAD_Y, HELIPAD_Y + 50.0 / SCALE);
         canvas.line(px(x, bottom), px(x, top), 1.0, POLE);
@@ -116,5 +111,4 @@ pub(crate) fn draw_observation(obs: &[f32]) -> Frame {
             FLAG,
         );
     }
-    canvas.into_frame()
 }
