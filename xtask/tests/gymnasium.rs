@@ -4,7 +4,7 @@
 //!
 //! The test makes its own venv (under the target folder) and installs `python/requirements.txt`
 //! into it once. Without `python3` it is skipped with a message; so it is when the install fails,
-//! unless `QE_REQUIRE_PYTHON=1` (set by CI), where that is a failure.
+//! unless `QE_REQUIRE_PYTHON=1` (set by CI where PyPI answers), where that is a failure.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
