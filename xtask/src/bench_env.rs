@@ -3,8 +3,8 @@
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use il_core::rand::{RngExt, SeedableRng};
-use il_core::{Action, Expert, Query, SeededRng, Space};
+use il_core::rand::SeedableRng;
+use il_core::{Expert, Query, SeededRng};
 
 /// The policy that picks the actions.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -35,21 +35,6 @@ pub struct Args {
     pub json: bool,
 }
 
-fn random_action(space: &Space, rng: &mut SeededRng) -> Action {
-    match space {
-        Space::Discrete { n } => Action::Discrete(rng.random_range(0..*n)),
-        Space::Box { low, high, .. } => Action::Continuous(
-            low.iter()
-                .zip(high)
-                .map(|(&l, &h)| {
-                    let (l, h) = (l.max(-1.0), h.min(1.0));
-                    l + (h - l) * rng.random::<f32>()
-                })
-                .collect(),
-        ),
-    }
-}
-
 /// Runs `bench-env`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     if args.steps == 0 {
@@ -76,7 +61,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 obs: &obs,
                 expert_obs: &expert_obs,
             })?,
-            None => random_action(&space, &mut rng),
+            None => space.sample(&mut rng),
         };
         let t = Instant::now();
         let step = env

@@ -2,12 +2,12 @@
 //! Gymnasium's `check_env`: spaces, observations that fit them, seeding that determines the
 //! episode bit for bit, and episodes that end as the contract says.
 
-use rand::{RngExt, SeedableRng};
+use rand::SeedableRng;
 
 use crate::env::{Env, Step};
 use crate::obs::Observation;
 use crate::seeds::SeededRng;
-use crate::space::{Action, Space};
+use crate::space::Space;
 
 /// How hard [`check_env`] plays the env.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -62,22 +62,6 @@ struct Trace {
 
 fn bits(o: &Observation) -> Vec<u32> {
     o.to_vec().iter().map(|x| x.to_bits()).collect()
-}
-
-/// A random action of `space` (uniform in its bounds; in [-1, 1] along an unbounded axis).
-fn random_action(space: &Space, rng: &mut SeededRng) -> Action {
-    match space {
-        Space::Discrete { n } => Action::Discrete(rng.random_range(0..*n)),
-        Space::Box { low, high, .. } => Action::Continuous(
-            low.iter()
-                .zip(high)
-                .map(|(&l, &h)| {
-                    let (l, h) = (l.max(-1.0).min(h), h.min(1.0).max(l));
-                    if l == h { l } else { l + (h - l) * rng.random::<f32>() }
-                })
-                .collect(),
-        ),
-    }
 }
 
 /// The findings of one observation pair at `at`; `expert_len` is the expert view's size so far
@@ -182,7 +166,7 @@ pub fn check_env(env: &mut dyn Env, options: EnvCheckOptions) -> Result<EnvCheck
             for t in 1..=options.max_steps {
                 // The step's index in its episode, from 0, as the loop counts steps.
                 let at = format!("step {} after reset(seed {seed})", t - 1);
-                let action = random_action(&action_space, &mut rng);
+                let action = action_space.sample(&mut rng);
                 let step: Step = match env.step(&action) {
                     Ok(s) => s,
                     Err(e) => return fail(vec![format!("{at}: step({action}) failed: {e}")]),
@@ -229,7 +213,7 @@ pub fn check_env(env: &mut dyn Env, options: EnvCheckOptions) -> Result<EnvCheck
             }
             if ended && play == 0 {
                 report.ended += 1;
-                let action = random_action(&action_space, &mut rng);
+                let action = action_space.sample(&mut rng);
                 if env.step(&action).is_ok() {
                     findings.push(format!(
                         "episode of seed {seed}: step after the episode ended gave a state: return \
@@ -272,6 +256,7 @@ mod tests {
     use super::*;
     use crate::env::Reset;
     use crate::error::EnvError;
+    use crate::space::Action;
 
     /// A walk on a line whose faults are switched on one by one.
     struct Walk {

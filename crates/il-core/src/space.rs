@@ -1,9 +1,11 @@
 //! Observation and action spaces, and the actions that live in them.
 
+use rand::RngExt;
 use serde::{Deserialize, Serialize};
 
 use crate::error::SpaceError;
 use crate::obs::Observation;
+use crate::seeds::SeededRng;
 
 /// An action: an index into a discrete space, or a vector in a box space.
 ///
@@ -122,6 +124,24 @@ impl Space {
         }
     }
 
+    /// A random action of this space, after Gymnasium's `space.sample()`: uniform over a discrete
+    /// space; uniform within a box's bounds, cut to [-1, 1] along an axis that reaches beyond it
+    /// (an unbounded one, say).
+    pub fn sample(&self, rng: &mut SeededRng) -> Action {
+        match self {
+            Space::Discrete { n } => Action::Discrete(rng.random_range(0..*n)),
+            Space::Box { low, high, .. } => Action::Continuous(
+                low.iter()
+                    .zip(high)
+                    .map(|(&l, &h)| {
+                        let (l, h) = (l.max(-1.0).min(h), h.min(1.0).max(l));
+                        l + (h - l) * rng.random::<f32>()
+                    })
+                    .collect(),
+            ),
+        }
+    }
+
     /// Checks that `action` belongs to this space: the right kind, length, finite and in bounds.
     pub fn check_action(&self, action: &Action) -> Result<(), SpaceError> {
         match (self, action) {
@@ -206,6 +226,25 @@ mod tests {
         assert_eq!(a, Action::Continuous(vec![0.1, -0.3]));
         let a: Action = serde_json::from_str("3").unwrap();
         assert_eq!(a, Action::Discrete(3));
+    }
+
+    #[test]
+    fn samples_belong_to_their_space() {
+        use rand::SeedableRng;
+        let mut rng = SeededRng::seed_from_u64(1);
+        let spaces = [
+            Space::discrete(3).unwrap(),
+            Space::bounded(vec![-2.0, 0.25, 3.0], vec![2.0, 0.25, 5.0]).unwrap(),
+            Space::unbounded(vec![2]).unwrap(),
+        ];
+        for s in &spaces {
+            for _ in 0..200 {
+                let a = s.sample(&mut rng);
+                assert!(s.check_action(&a).is_ok(), "{a:?} of {s:?}");
+            }
+        }
+        let a = spaces[2].sample(&mut rng);
+        assert!(a.as_continuous().unwrap().iter().all(|x| x.abs() <= 1.0), "{a:?}");
     }
 
     #[test]
