@@ -9,13 +9,15 @@ use serde::{Deserialize, Serialize};
 use crate::config::LoopParams;
 use crate::data::{Driver, LabelledSet, Pool, PoolEntry};
 use crate::env::Env;
-use crate::error::LoopError;
+use crate::error::{LearnerError, LoopError};
 use crate::expert::Expert;
 use crate::learner::{Learner, Policy};
+use crate::obs::Observation;
 use crate::record::IterationRecord;
 use crate::rollout::{Episode, EpisodeLimits, StepView, run_episode};
 use crate::seeds::{SeedStreams, Stream};
 use crate::select::{Selection, Selector};
+use crate::space::Action;
 
 /// Counters of a run, enough (with the labelled set and the learner's parameters) to resume it
 /// after the last finished iteration.
@@ -329,13 +331,9 @@ impl<E: Env, X: Expert, L: Learner, S: Selector> QeDagger<E, X, L, S> {
             None => {
                 let mut out = Vec::with_capacity(n);
                 for (ep, &seed) in seeds.iter().enumerate() {
-                    let context = context(ep);
                     let learner = &mut self.learner;
-                    let episode = run_episode(&mut self.env, seed, limits, &context, |view| {
-                        learner.act_eval(view.obs).map_err(|source| LoopError::Learner {
-                            context: format!("{context}, step {}", view.step),
-                            source,
-                        })
+                    let episode = eval_episode(&mut self.env, seed, limits, &context(ep), &mut |obs| {
+                        learner.act_eval(obs)
                     });
                     let failed = episode.is_err();
                     out.push(episode);
@@ -417,6 +415,24 @@ impl<E: Env, X: Expert, L: Learner, S: Selector> QeDagger<E, X, L, S> {
         Ok(())
     }
 }
+
+/// One evaluation episode from `env.reset(seed)`, acting by `act` (the learner's evaluation rule,
+/// or a copy of it); `context` names it in errors.
+fn eval_episode(
+    env: &mut dyn Env,
+    seed: u64,
+    limits: EpisodeLimits,
+    context: &str,
+    act: &mut dyn FnMut(&Observation) -> Result<Action, LearnerError>,
+) -> Result<Episode, LoopError> {
+    run_episode(env, seed, limits, context, |view| {
+        act(view.obs).map_err(|source| LoopError::Learner {
+            context: format!("{context}, step {}", view.step),
+            source,
+        })
+    })
+}
+
 /// Plays episode `ep` of `seeds` on worker `ep % workers`: worker 0 on `main_env` in this thread,
 /// worker `w` on `envs[w - 1]` in a thread of its own, each with its own policy. The results come
 /// back in episode order.
@@ -433,13 +449,7 @@ fn parallel_episodes(
         (w..seeds.len())
             .step_by(workers)
             .map(|ep| {
-                let context = context(ep);
-                let episode = run_episode(env, seeds[ep], limits, &context, |view| {
-                    policy.act(view.obs).map_err(|source| LoopError::Learner {
-                        context: format!("{context}, step {}", view.step),
-                        source,
-                    })
-                });
+                let episode = eval_episode(env, seeds[ep], limits, &context(ep), &mut |obs| policy.act(obs));
                 (ep, episode)
             })
             .collect::<Vec<_>>()
