@@ -139,7 +139,8 @@ fn options(config: &Value) -> Vec<(String, String, String, String)> {
 pub fn of_figure(figure: &CheckedFigure, protocol: ProtocolName, seeds: usize) -> anyhow::Result<Vec<Deviation>> {
     let mut out = substitutes(&figure.config.env);
     // An external expert (`reproduce-figures --expert-cmd`) labels instead of the built-in one.
-    if let Some(expert) = figure.runs.first().and_then(|r| r.config().expert.as_ref()) {
+    let expert = figure.runs.first().and_then(|r| r.config().expert.clone());
+    if let Some(expert) = &expert {
         let row = Deviation {
             what: "expert".into(),
             original: String::new(),
@@ -190,7 +191,6 @@ pub fn of_figure(figure: &CheckedFigure, protocol: ProtocolName, seeds: usize) -
         }
         let mut reference = Figure::read(&experiments_dir().join(&figure.config.id))?;
         // The expert is the same in both (a `--expert-cmd` row is above): only the protocol differs.
-        let expert = figure.runs.first().and_then(|r| r.config().expert.clone());
         reference.map_runs(|method, c| crate::experiment::RunConfig {
             expert: expert.clone(),
             ..c.with_protocol(thesis, method)

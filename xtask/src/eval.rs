@@ -1,7 +1,7 @@
 //! `cargo xtask eval`: a trained learner (a run folder's, or any saved one) acting alone for N
 //! seeded episodes, summarised as `expert-eval` summarises an expert, on the same seeds.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
@@ -9,7 +9,7 @@ use il_core::{EpisodeLimits, Learner, LoopError};
 use il_envs::{BoxedEnv, ExternalEnv};
 use il_nets::NetLearner;
 
-use crate::experiment::RunConfig;
+use crate::experiment::{CheckedRun, ENV_TIMEOUT_S, RunConfig};
 use crate::experts::run_episodes;
 use crate::results::RunDir;
 
@@ -40,21 +40,26 @@ pub struct Args {
     pub json: bool,
 }
 
+/// The checked config of run folder `dir`, and its final learner, or the saved learner `learner`
+/// in its place, with that learner's path.
+pub fn run_learner(dir: &Path, learner: Option<&Path>) -> anyhow::Result<(CheckedRun, NetLearner, PathBuf)> {
+    let run_dir = RunDir::new(dir.to_path_buf());
+    let run = RunConfig::read_checked(&run_dir.config_path())?;
+    let path = learner.map_or_else(|| run_dir.final_learner_path(), Path::to_path_buf);
+    if !path.exists() {
+        bail!(
+            "{} does not exist: the run has not finished (give --learner with one of its checkpoint learners)",
+            path.display()
+        );
+    }
+    Ok((run, NetLearner::load(&path)?, path))
+}
+
 /// The env, the learner, the run's episode cap and a name for the learner.
 fn parts(args: &Args) -> anyhow::Result<(BoxedEnv, NetLearner, EpisodeLimits, String, String)> {
     match (&args.run, &args.env, &args.env_cmd) {
         (Some(dir), _, _) => {
-            let run_dir = RunDir::new(dir.clone());
-            let config_path = run_dir.config_path();
-            let run = RunConfig::read_checked(&config_path)?;
-            let learner_path = args.learner.clone().unwrap_or_else(|| run_dir.final_learner_path());
-            if !learner_path.exists() {
-                bail!(
-                    "{} does not exist: the run has not finished (give --learner with one of its checkpoint learners)",
-                    learner_path.display()
-                );
-            }
-            let learner = NetLearner::load(&learner_path)?;
+            let (run, learner, learner_path) = run_learner(dir, args.learner.as_deref())?;
             // The run's own episode rules, as its evaluations used them.
             let limits = EpisodeLimits {
                 success_hold: run.params().success_hold,
@@ -76,7 +81,10 @@ fn parts(args: &Args) -> anyhow::Result<(BoxedEnv, NetLearner, EpisodeLimits, St
             let learner = NetLearner::load(learner_path)?;
             let (env, env_name): (BoxedEnv, String) = match (env, env_cmd) {
                 (Some(name), None) => (il_envs::task(name)?.env(), name.clone()),
-                (None, Some(cmd)) => (Box::new(ExternalEnv::spawn(cmd, Duration::from_secs(30))?), cmd.clone()),
+                (None, Some(cmd)) => (
+                    Box::new(ExternalEnv::spawn(cmd, Duration::from_secs_f64(ENV_TIMEOUT_S))?),
+                    cmd.clone(),
+                ),
                 _ => bail!("--learner without --run needs --env NAME or --env-cmd COMMAND"),
             };
             Ok((

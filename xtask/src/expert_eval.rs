@@ -2,11 +2,12 @@
 
 use std::time::{Duration, Instant};
 
-use anyhow::bail;
+use anyhow::{anyhow, bail};
 use il_core::EpisodeLimits;
 use il_envs::{BoxedEnv, BoxedExpert, ExternalEnv};
 use il_experts::{Counting, ExternalExpert, ExternalExpertOptions};
 
+use crate::experiment::{ENV_TIMEOUT_S, built_in_expert_for};
 use crate::experts::run_expert_episodes;
 
 /// The built-in experts `--expert` can name.
@@ -59,7 +60,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let timeout = Duration::from_secs_f64(args.timeout);
     let (mut env, task, env_name): (BoxedEnv, _, String) = match (&args.env, &args.env_cmd) {
         (_, Some(cmd)) => (
-            Box::new(ExternalEnv::spawn(cmd, timeout.max(Duration::from_secs(30)))?),
+            Box::new(ExternalEnv::spawn(
+                cmd,
+                timeout.max(Duration::from_secs_f64(ENV_TIMEOUT_S)),
+            )?),
             None,
             cmd.clone(),
         ),
@@ -75,14 +79,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             format!("external `{cmd}`"),
         ),
         (None, Some(name), _) => {
-            let other = il_envs::task(name)?;
-            let its = other.env().action_space().clone();
-            if &its != env.action_space() {
-                bail!(
-                    "--expert-of {name}: its built-in expert acts in {its:?}; the env's actions are {:?}",
-                    env.action_space()
-                );
-            }
+            let other =
+                built_in_expert_for(name, env.action_space()).map_err(|why| anyhow!("--expert-of {name}: {why}"))?;
             (other.expert(), format!("the built-in expert of {name}"))
         }
         (None, None, Some(task)) => (task.expert(), "heuristic".to_string()),

@@ -154,7 +154,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                             .with_context(|| format!("cannot open {} for the answers", args.answers.display()))?,
                     ))),
                 };
-                loop {
+                let action = loop {
                     write!(
                         prompts,
                         "query {n}: {shown}\nyour action ({}): ",
@@ -172,15 +172,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                         Ok(a) => break a,
                         Err(why) => writeln!(prompts, "{why}; again")?,
                     }
-                }
+                };
+                let entry = serde_json::json!({"query": query, "action": action});
+                append(&mut cache_file, &args.cache, format!("{entry}\n").as_bytes())?;
+                cache_file.sync_data()?;
+                cache.insert(query, action.clone());
+                action
             }
         };
-        if !cache.contains_key(&query) {
-            let entry = serde_json::json!({"query": query, "action": action});
-            append(&mut cache_file, &args.cache, format!("{entry}\n").as_bytes())?;
-            cache_file.sync_data()?;
-            cache.insert(query, action.clone());
-        }
         let mut out = stdout.lock();
         writeln!(out, "{}", serde_json::json!({ "action": action }))?;
         out.flush()?;

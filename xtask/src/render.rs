@@ -6,16 +6,12 @@ use std::collections::HashMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::PathBuf;
-use std::time::Duration;
 
 use anyhow::{Context, bail};
 use il_core::{Action, Env, Expert, Frame, Learner, Query};
 use il_envs::BoxedEnv;
 use il_experts::{ExternalExpert, ExternalExpertOptions};
 use il_nets::NetLearner;
-
-use crate::experiment::RunConfig;
-use crate::results::RunDir;
 
 /// Arguments of `render`.
 #[derive(Debug, clap::Args)]
@@ -70,10 +66,7 @@ impl Actor {
 /// The env, who plays it, and their names.
 fn parts(args: &Args) -> anyhow::Result<(BoxedEnv, Actor, String, String)> {
     if let Some(dir) = &args.run {
-        let run_dir = RunDir::new(dir.clone());
-        let run = RunConfig::read_checked(&run_dir.config_path())?;
-        let path = args.learner.clone().unwrap_or_else(|| run_dir.final_learner_path());
-        let learner = NetLearner::load(&path)?;
+        let (run, learner, path) = crate::eval::run_learner(dir, args.learner.as_deref())?;
         let env_name = run.config().env.to_string();
         return Ok((
             run.task().env()?,
@@ -89,9 +82,7 @@ fn parts(args: &Args) -> anyhow::Result<(BoxedEnv, Actor, String, String)> {
             format!("learner {}", path.display()),
         ),
         (None, Some(cmd)) => {
-            let options = ExternalExpertOptions {
-                timeout: Duration::from_secs(10),
-            };
+            let options = ExternalExpertOptions::default();
             (
                 Actor::Expert(Box::new(ExternalExpert::spawn(cmd, options)?)),
                 format!("expert `{cmd}`"),

@@ -116,7 +116,6 @@ pub fn run(
     // The queries of the labels the run resumes with (none on a fresh start), then each
     // iteration's new ones: the same lines as an uninterrupted run writes.
     let queries_path = dir.queries_path();
-    let mut queries_written = dagger.labelled().len();
     write_atomically(&queries_path, crate::queries::lines(dagger.labelled(), 0).as_bytes())?;
     let mut queries_out = std::fs::OpenOptions::new()
         .append(true)
@@ -138,10 +137,10 @@ pub fn run(
         by_iterations.max(by_queries).min(1.0)
     };
     while !dagger.is_finished() {
+        let asked_before = dagger.labelled().len();
         let record = dagger.iterate().with_context(|| format!("run {}", path.display()))?;
-        let new_queries = crate::queries::lines(dagger.labelled(), queries_written);
+        let new_queries = crate::queries::lines(dagger.labelled(), asked_before);
         append(&mut queries_out, &queries_path, new_queries.as_bytes())?;
-        queries_written = dagger.labelled().len();
         append(&mut out, &records_path, record_line(&record, &run_id).as_bytes())?;
         let (fraction, iteration, total_queries) = (limit_fraction(&record), record.iteration, record.total_queries);
         if record.eval_mean_return.is_some() {

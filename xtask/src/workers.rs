@@ -53,17 +53,7 @@ pub fn run_all<W: Work + Send>(
     workers: usize,
     after_each: &(dyn Fn(usize, &Lines) + Sync),
 ) -> Unfinished {
-    run_all_to(todo, listed, workers, after_each, !std::io::stderr().is_terminal())
-}
-
-/// [`run_all`], with its messages as plain lines (`plain`) or above the bars.
-pub fn run_all_to<W: Work + Send>(
-    todo: Vec<W>,
-    listed: usize,
-    workers: usize,
-    after_each: &(dyn Fn(usize, &Lines) + Sync),
-    plain: bool,
-) -> Unfinished {
+    let plain = !std::io::stderr().is_terminal();
     let done_already = listed - todo.len();
     let multi = MultiProgress::new();
     let total = multi.add(ProgressBar::new((listed * 1000) as u64));

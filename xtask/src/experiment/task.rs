@@ -4,7 +4,7 @@
 
 use std::time::Duration;
 
-use il_core::{ConfigError, Env, FieldPath};
+use il_core::{ConfigError, Env, FieldPath, Space};
 use il_envs::{BoxedEnv, BoxedExpert, ExternalEnv, Task};
 use il_experts::{ExternalExpert, ExternalExpertOptions};
 use serde::{Deserialize, Deserializer, Serialize};
@@ -92,6 +92,19 @@ fn task_at(name: &str, at: &FieldPath) -> Result<&'static Task, ConfigError> {
     il_envs::task(name).map_err(|e| at.error(format!("{name:?}"), e.to_string()))
 }
 
+/// The registered task `name`, whose built-in expert is to label an env acting in `actions`, or
+/// why it cannot (an unknown name, other actions).
+pub fn built_in_expert_for(name: &str, actions: &Space) -> Result<&'static Task, String> {
+    let task = il_envs::task(name).map_err(|e| e.to_string())?;
+    let its = task.env().action_space().clone();
+    if &its != actions {
+        return Err(format!(
+            "its built-in expert acts in {its:?}; the env's actions are {actions:?}"
+        ));
+    }
+    Ok(task)
+}
+
 impl RunTask {
     /// Checks `env` (at `at.env`) and `expert` (at `at.expert`): task names must be registered,
     /// an external env must start and say hello, and an expert must act in the env's action
@@ -124,20 +137,10 @@ impl RunTask {
                      expert protocol) or the name of a task whose built-in expert fits the env",
                 ));
             }
-            (Some(Source::Task(name)), _) => {
-                let task = task_at(name, &expert_at)?;
-                let its = task.env().action_space().clone();
-                if &its != built.action_space() {
-                    return Err(expert_at.error(
-                        format!("{name:?}"),
-                        format!(
-                            "its built-in expert acts in {its:?}; the env's actions are {:?}",
-                            built.action_space()
-                        ),
-                    ));
-                }
-                Maker::Task(task)
-            }
+            (Some(Source::Task(name)), _) => Maker::Task(
+                built_in_expert_for(name, built.action_space())
+                    .map_err(|why| expert_at.error(format!("{name:?}"), why))?,
+            ),
             (Some(Source::Program(p)), _) => Maker::Program {
                 timeout: p.timeout(ExternalExpertOptions::default().timeout.as_secs_f64(), &expert_at)?,
                 cmd: p.cmd.clone(),
