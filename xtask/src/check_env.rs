@@ -7,6 +7,8 @@ use anyhow::bail;
 use il_core::{EnvCheckOptions, check_env};
 use il_envs::{BoxedEnv, ExternalEnv};
 
+use crate::experiment::ENV_TIMEOUT_S;
+
 /// Arguments of `check-env`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -26,7 +28,7 @@ pub struct Args {
     #[arg(long, default_value_t = 1000)]
     pub max_steps: usize,
     /// Seconds an external env may take over each reply.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = ENV_TIMEOUT_S)]
     pub timeout: f64,
 }
 
