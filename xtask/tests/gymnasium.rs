@@ -14,8 +14,14 @@ fn workspace_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
 }
 
-/// The venv's python with gymnasium, or why there is none.
+/// The venv's python with gymnasium, or why there is none. The tests of this file run on
+/// several threads; the first one to ask makes the venv and the others wait for it.
 fn gym_python() -> Result<PathBuf, String> {
+    static VENV: std::sync::OnceLock<Result<PathBuf, String>> = std::sync::OnceLock::new();
+    VENV.get_or_init(make_gym_venv).clone()
+}
+
+fn make_gym_venv() -> Result<PathBuf, String> {
     let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join("gym-venv");
     let python = venv.join("bin").join("python");
     let ready = venv.join("installed-requirements.txt");
@@ -34,6 +40,10 @@ fn gym_python() -> Result<PathBuf, String> {
     };
     if Command::new("python3").arg("--version").output().is_err() {
         return Err("python3 is not on PATH".into());
+    }
+    // A venv left half made by an interrupted install is made again from nothing.
+    if venv.exists() {
+        std::fs::remove_dir_all(&venv).map_err(|e| format!("removing {}: {e}", venv.display()))?;
     }
     run(Command::new("python3").args(["-m", "venv"]).arg(&venv))?;
     run(Command::new(&python)
