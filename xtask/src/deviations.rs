@@ -45,8 +45,9 @@ fn substitutes(env: &str) -> Vec<Deviation> {
                 "environment",
                 "Gymnasium LunarLander on Box2D",
                 "a port of LunarLander to rapier2d (il-envs)",
-                "no Box2D binding; the port follows the spec formula by formula, its touchdown and \
-                 settling differ (the heuristic's mean return is about 20 lower over 1000 seeds)",
+                "no Box2D binding; the port follows the spec formula by formula and starts from Box2D's \
+                 reset state; docs/FIDELITY.md compares the heuristic on both from the same 1000 terrains, \
+                 pushes and dispersions (close returns and lengths, more crashes on touchdown here)",
             ),
             d(
                 "expert",
@@ -199,7 +200,12 @@ pub fn of_figure(figure: &CheckedFigure, protocol: ProtocolName, seeds: usize) -
             let Some((_, _, theirs)) = reference.runs.iter().find(|(m, _, _)| m == run.method()) else {
                 continue;
             };
-            for (what, values) in differences(&[theirs.as_written()?, config.clone()]) {
+            // The task revisions say which build ran, not how: they are no deviation.
+            let mut ours = config.clone();
+            if let Some(o) = ours.as_object_mut() {
+                o.remove("revisions");
+            }
+            for (what, values) in differences(&[theirs.as_written()?, ours]) {
                 let [original, ours] = <[String; 2]>::try_from(values).expect("one value per config");
                 if let Some(d) = out
                     .iter_mut()

@@ -133,6 +133,7 @@ impl ExpertEpisodes {
             return_ci,
             success_rate: flagged.then(|| self.success_rate()),
             mean_length: self.lengths.iter().sum::<usize>() as f64 / episodes.max(1) as f64,
+            revisions: Default::default(),
         }
     }
 }

@@ -16,7 +16,7 @@ use crate::experiment::{CheckedFigure, CheckedRun, ProtocolName};
 use crate::experts::run_expert_episodes;
 use crate::files::ensure_writable_dir;
 use crate::plan::{Plan, PlanArgs};
-use crate::results::{Invocation, Results, RunDir};
+use crate::results::{ExpertBaseline, Invocation, Results, RunDir};
 use crate::runner;
 use crate::workers::{self, Work};
 
@@ -78,7 +78,7 @@ impl Job<'_> {
                 episodes,
             } => results
                 .read_baseline(&figure.config.id)
-                .is_ok_and(|b| b.episodes as u64 == *episodes),
+                .is_ok_and(|b| b.episodes as u64 == *episodes && b.revisions == figure.runs[0].task().revisions()),
             Job::Run { dir, run, .. } => dir.is_done() && dir.holds_config(run.config()),
         }
     }
@@ -110,7 +110,11 @@ impl Work for Job<'_> {
                 let (mut env, mut expert) = (task.env()?, task.expert()?);
                 let episodes = run_expert_episodes(env.as_mut(), expert.as_mut(), 0, *episodes, limits)
                     .map_err(|e| anyhow::anyhow!("expert baseline of {}: {e}", figure.config.env))?;
-                results.write_baseline(&figure.config.id, &episodes.baseline())?;
+                let baseline = ExpertBaseline {
+                    revisions: task.revisions(),
+                    ..episodes.baseline()
+                };
+                results.write_baseline(&figure.config.id, &baseline)?;
                 Ok(None)
             }
             Job::Run {

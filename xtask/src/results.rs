@@ -126,6 +126,10 @@ pub struct ExpertBaseline {
     pub success_rate: Option<f64>,
     /// Mean episode length.
     pub mean_length: f64,
+    /// The revisions of the registered tasks its env and expert came from (see
+    /// `RunConfig::revisions`): a baseline of other revisions is measured again.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub revisions: std::collections::BTreeMap<String, u32>,
 }
 
 /// One invocation of `reproduce-figures` on a results folder.
@@ -270,11 +274,13 @@ impl RunDir {
         self.dir.join("learner.bin")
     }
 
-    /// Whether `config.json` holds `config`, as the runner writes it.
+    /// Whether `config.json` holds `config`, task revisions included (see
+    /// `RunConfig::from_written`).
     pub fn holds_config(&self, config: &crate::experiment::RunConfig) -> bool {
-        let written = std::fs::read_to_string(self.config_path());
-        let wanted = serde_json::to_string_pretty(config);
-        matches!((written, wanted), (Ok(a), Ok(b)) if a == b)
+        std::fs::read_to_string(self.config_path())
+            .ok()
+            .and_then(|text| crate::experiment::RunConfig::from_written(&text))
+            .is_some_and(|written| written == *config)
     }
 
     /// Whether the run has finished.

@@ -5,7 +5,7 @@
 //! A rerun of a finished run does nothing; a rerun of an unfinished one continues from its
 //! checkpoint and writes what an uninterrupted run would have written (wall times aside).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
@@ -60,10 +60,7 @@ pub fn run(
     let config_json = serde_json::to_string_pretty(run.config())?;
     let config_path = dir.config_path();
     match std::fs::read_to_string(&config_path) {
-        Ok(old) if old != config_json => bail!(
-            "{} holds a run of a different config; give another --out or remove that folder",
-            path.display()
-        ),
+        Ok(old) if !dir.holds_config(run.config()) => bail!("{}", different_config(path, &old, run.config())),
         Ok(_) => {}
         Err(_) => write_atomically(&config_path, config_json.as_bytes())?,
     }
@@ -204,6 +201,29 @@ pub enum Outcome {
     Stopped,
     /// Another process holds the run's lock; the message says which.
     Busy(String),
+}
+
+/// Why the folder at `path`, whose `config.json` holds `old`, cannot take the run of `config`.
+fn different_config(path: &Path, old: &str, config: &RunConfig) -> String {
+    if let Some(old) = RunConfig::from_written(old)
+        && old.revisions != config.revisions
+        && (RunConfig {
+            revisions: config.revisions.clone(),
+            ..old.clone()
+        }) == *config
+    {
+        return format!(
+            "{} holds this run made with task revisions {} and this build's are {} (the env or expert changed \
+             since): remove that folder to run it again, or give another --out",
+            path.display(),
+            serde_json::to_string(&old.revisions).unwrap_or_default(),
+            serde_json::to_string(&config.revisions).unwrap_or_default()
+        );
+    }
+    format!(
+        "{} holds a run of a different config; give another --out or remove that folder",
+        path.display()
+    )
 }
 
 /// The learner, loop state and labels of the run's checkpoint, if it has one; an error if it
@@ -360,6 +380,7 @@ mod tests {
             }),
             loop_config,
             learner,
+            revisions: Default::default(),
         }
     }
 
@@ -469,7 +490,7 @@ mod tests {
 
         // A finished run is skipped, and a different config in the same folder is refused.
         let again = run(&config, 5, &whole, Duration::ZERO, 1, &mut |_| panic!("reran")).unwrap();
-        assert_eq!(again, Outcome::Finished(summary));
+        assert_eq!(again, Outcome::Finished(summary.clone()));
         let mut other = point_mass_config();
         other.label = "other".into();
         let other = other.check_as("other", Path::new("other.json")).unwrap();
@@ -477,6 +498,28 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("different config"), "{e}");
+        // A folder written before revisions were recorded holds revision 1 of its tasks.
+        let mut unrecorded = config.config().clone();
+        unrecorded.revisions.clear();
+        std::fs::write(whole.config_path(), serde_json::to_string_pretty(&unrecorded).unwrap()).unwrap();
+        assert!(
+            !std::fs::read_to_string(whole.config_path())
+                .unwrap()
+                .contains("revisions")
+        );
+        let again = run(&config, 5, &whole, Duration::ZERO, 1, &mut |_| panic!("reran")).unwrap();
+        assert_eq!(again, Outcome::Finished(summary.clone()));
+        // A folder of the same config run with another revision of its env names both.
+        let mut older = config.config().clone();
+        older.revisions.insert("point-mass".into(), 0);
+        std::fs::write(killed.config_path(), serde_json::to_string_pretty(&older).unwrap()).unwrap();
+        let e = run(&config, 5, &killed, Duration::ZERO, 1, &mut |_| true)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(r#"made with task revisions {"point-mass":0} and this build's are {"point-mass":1}"#),
+            "{e}"
+        );
         for d in [whole, killed] {
             std::fs::remove_dir_all(d.path()).unwrap();
         }

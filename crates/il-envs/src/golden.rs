@@ -83,33 +83,43 @@ fn play(name: &str) -> (u64, usize) {
 
 #[test]
 fn golden_expert_hashes() {
-    let golden: [(&str, u64); 9] = [
-        ("point-mass", 0xd21f_045c_24f8_43d9u64),
-        ("point-mass-continuous", 0x531f_7caa_2076_8cee),
-        ("lunar-lander", 0x213d_04a4_e76f_34c3),
-        ("lunar-lander-continuous", 0x0131_2228_a274_d7ba),
-        ("fetch-reach", 0xa3f8_b52b_edb6_c147),
-        ("fetch-push", 0x8816_304d_e775_786a),
-        ("fetch-pick-and-place", 0x26d4_d518_35ed_3704),
-        ("invaders", 0xfb92_dcc1_d920_0774),
-        ("invaders-state", 0x7055_ee49_f484_9f3e),
+    // (task, its revision, the hash). A change that moves a hash changes what the env or expert
+    // does for a seed: raise that task's `revision` in tasks.rs with it, so that run folders of
+    // the old revision are not taken for the new one's.
+    let golden: [(&str, u32, u64); 9] = [
+        ("point-mass", 1, 0xd21f_045c_24f8_43d9u64),
+        ("point-mass-continuous", 1, 0x531f_7caa_2076_8cee),
+        ("lunar-lander", 2, 0x9239_5fb0_fbe0_37f0),
+        ("lunar-lander-continuous", 2, 0xee1c_92b9_77e2_7df6),
+        ("fetch-reach", 1, 0xa3f8_b52b_edb6_c147),
+        ("fetch-push", 1, 0x8816_304d_e775_786a),
+        ("fetch-pick-and-place", 1, 0x26d4_d518_35ed_3704),
+        ("invaders", 1, 0xfb92_dcc1_d920_0774),
+        ("invaders-state", 1, 0x7055_ee49_f484_9f3e),
     ];
     // Only the compiled-in tasks (all of them with the default features).
-    let golden: Vec<(&str, u64)> = golden
+    let golden: Vec<(&str, u32, u64)> = golden
         .into_iter()
-        .filter(|(name, _)| crate::task(name).is_ok())
+        .filter(|(name, _, _)| crate::task(name).is_ok())
         .collect();
+    for &(name, revision, _) in &golden {
+        assert_eq!(
+            crate::task(name).unwrap().revision(),
+            revision,
+            "{name}: the task's revision and its golden hash's must move together"
+        );
+    }
     let got: Vec<(&str, u64, usize)> = golden
         .iter()
-        .map(|&(name, _)| {
+        .map(|&(name, _, _)| {
             let (hash, steps) = play(name);
             (name, hash, steps)
         })
         .collect();
     assert!(
-        golden.iter().zip(&got).all(|(want, got)| want.1 == got.1),
+        golden.iter().zip(&got).all(|(want, got)| want.2 == got.1),
         "the built-in experts' episodes (seeds {SEEDS:?}, at most {STEP_CAP} steps) hash to {got:#018x?}, expected \
-         {golden:#018x?}. Nothing in the envs or experts may change these bits: the reproduction's records \
-         depend on them"
+         {golden:#018x?}. Nothing in the envs or experts may change these bits without a new revision of the \
+         task: the reproduction's records depend on them"
     );
 }

@@ -17,6 +17,8 @@ struct Makers {
 /// One registered task: an environment and the built-in expert that labels it.
 pub struct Task {
     name: &'static str,
+    /// See [`Task::revision`].
+    revision: u32,
     summary: &'static str,
     expert_summary: &'static str,
     /// The cargo feature of the env family; `None`: always compiled.
@@ -35,6 +37,13 @@ impl Task {
     /// The name used in configs and on the command line (`point-mass`, `fetch-push`, ...).
     pub fn name(&self) -> &'static str {
         self.name
+    }
+
+    /// The revision of the env and its built-in expert: raised whenever a change to either
+    /// changes what they do for a seed (the golden hashes of `golden.rs` change with it). Run
+    /// folders record it, so records of an older revision are never taken for this one's.
+    pub fn revision(&self) -> u32 {
+        self.revision
     }
 
     /// One line saying what the environment is.
@@ -81,6 +90,7 @@ macro_rules! makers {
 static TASKS: [Task; 9] = [
     Task {
         name: "point-mass",
+        revision: 1,
         summary: "point in the unit square reaching a goal, 4 discrete actions",
         expert_summary: "moves along the axis where the goal is farthest",
         feature: None,
@@ -91,6 +101,7 @@ static TASKS: [Task; 9] = [
     },
     Task {
         name: "point-mass-continuous",
+        revision: 1,
         summary: "point in the unit square reaching a goal, 2 continuous actions",
         expert_summary: "moves straight at the goal",
         feature: None,
@@ -101,6 +112,7 @@ static TASKS: [Task; 9] = [
     },
     Task {
         name: "lunar-lander",
+        revision: 2,
         summary: "Gymnasium's LunarLander-v3 on rapier2d, 4 discrete actions",
         expert_summary: "Gymnasium's LunarLander heuristic, discrete",
         feature: Some("lunar-lander"),
@@ -112,6 +124,7 @@ static TASKS: [Task; 9] = [
     },
     Task {
         name: "lunar-lander-continuous",
+        revision: 2,
         summary: "Gymnasium's LunarLander-v3 (continuous=True) on rapier2d, 2 continuous actions",
         expert_summary: "Gymnasium's LunarLander heuristic, continuous",
         feature: Some("lunar-lander"),
@@ -123,6 +136,7 @@ static TASKS: [Task; 9] = [
     },
     Task {
         name: "fetch-reach",
+        revision: 1,
         summary: "Gymnasium-Robotics' FetchReach-v4 on rapier3d, 4 continuous actions",
         expert_summary: "scripted: proportional control of the gripper towards the goal",
         feature: Some("fetch"),
@@ -134,6 +148,7 @@ static TASKS: [Task; 9] = [
     },
     Task {
         name: "fetch-push",
+        revision: 1,
         summary: "Gymnasium-Robotics' FetchPush-v4 on rapier3d, 4 continuous actions",
         expert_summary: "scripted: behind the block on the goal line, lower, push",
         feature: Some("fetch"),
@@ -145,6 +160,7 @@ static TASKS: [Task; 9] = [
     },
     Task {
         name: "fetch-pick-and-place",
+        revision: 1,
         summary: "Gymnasium-Robotics' FetchPickAndPlace-v4 on rapier3d, 4 continuous actions",
         expert_summary: "scripted: open above the block, descend, close, lift and carry",
         feature: Some("fetch"),
@@ -156,6 +172,7 @@ static TASKS: [Task; 9] = [
     },
     Task {
         name: "invaders",
+        revision: 1,
         summary: "Space Invaders of our own from pixels: 4 x 84 x 84 stacked frames, 6 discrete actions",
         expert_summary: "scripted, from the game state: dodges bombs, lines up under the best target, fires when a shot would hit",
         feature: Some("invaders"),
@@ -163,6 +180,7 @@ static TASKS: [Task; 9] = [
     },
     Task {
         name: "invaders-state",
+        revision: 1,
         summary: "the same Invaders game with a compact feature-vector observation, 6 discrete actions",
         expert_summary: "the same scripted Invaders player",
         feature: Some("invaders"),

@@ -1,6 +1,7 @@
 //! One run's config: env, selector, loop and learner, read from a method file (merged with its
 //! figure's defaults) or a whole run config, and checked once into a [`CheckedRun`].
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use anyhow::Context;
@@ -38,6 +39,13 @@ pub struct RunConfig {
     pub loop_config: LoopConfig,
     /// The learner.
     pub learner: NetConfig,
+    /// The revision of each registered task the run uses (its env, its built-in expert; see
+    /// `il_envs::Task::revision`). Filled in when the config is checked and written into the
+    /// run folder's `config.json`, so a folder made with an older env or expert is never taken
+    /// for a run of this build. A config may leave it out; one naming other revisions than
+    /// this build's is refused.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub revisions: BTreeMap<String, u32>,
 }
 
 impl RunConfig {
@@ -65,6 +73,24 @@ impl RunConfig {
     pub fn read_checked(path: &Path) -> anyhow::Result<CheckedRun> {
         let method = path.file_stem().and_then(|s| s.to_str()).unwrap_or("run");
         RunConfig::read(path)?.check_as(method, path)
+    }
+
+    /// The config a run folder's `config.json` text holds, with its task revisions; a file
+    /// written before revisions were recorded holds revision 1 of each task it names (the
+    /// revision every task had then). `None` if the text is no run config.
+    pub fn from_written(text: &str) -> Option<RunConfig> {
+        let mut written: RunConfig = serde_json::from_str(text).ok()?;
+        if written.revisions.is_empty() {
+            written.revisions = [Some(&written.env), written.expert.as_ref()]
+                .into_iter()
+                .flatten()
+                .filter_map(|s| match s {
+                    Source::Task(name) => Some((name.clone(), 1)),
+                    Source::Program(_) => None,
+                })
+                .collect();
+        }
+        Some(written)
     }
 
     /// The config as JSON, through its text so that f32 settings read as written (0.05, not
@@ -96,8 +122,9 @@ impl RunConfig {
     }
 
     /// Checks the config read from `source` as method `method`: the error names the file.
-    pub fn check_as(self, method: &str, source: &Path) -> anyhow::Result<CheckedRun> {
+    pub fn check_as(mut self, method: &str, source: &Path) -> anyhow::Result<CheckedRun> {
         let checked = self.check().with_context(|| source.display().to_string())?;
+        self.revisions = checked.task.revisions();
         Ok(CheckedRun {
             method: method.to_string(),
             figure: None,
@@ -129,6 +156,16 @@ impl Check for RunConfig {
                 .error(format!("{:?}", self.label), "must not be empty"));
         }
         let (task, env) = RunTask::check(&self.env, self.expert.as_ref(), at)?;
+        let built = task.revisions();
+        if !self.revisions.is_empty() && self.revisions != built {
+            return Err(at.field("revisions").error(
+                serde_json::to_string(&self.revisions).unwrap_or_default(),
+                format!(
+                    "this build's tasks are {}: the env or expert changed since this config was run; run it in a new folder",
+                    serde_json::to_string(&built).unwrap_or_default()
+                ),
+            ));
+        }
         let params = self.loop_config.check_at(&at.field("loop"))?;
         build_selector(&self.selector, self.score_with.as_ref(), at)?;
         let learner = self.learner.check_at(&at.field("learner"))?;
@@ -303,6 +340,35 @@ mod tests {
         );
         assert_eq!(uniform.learner.training.max_steps, None, "the original's full epochs");
         assert_eq!(dagger.learner.trunk, uniform.learner.trunk);
+    }
+
+    #[test]
+    fn a_checked_run_carries_its_tasks_revisions_and_a_config_of_other_revisions_is_refused() {
+        let run = lunar("uniform");
+        let checked = run.clone().check_as("uniform", Path::new("uniform.json")).unwrap();
+        let lander = il_envs::task("lunar-lander").unwrap().revision();
+        assert_eq!(
+            checked.config().revisions,
+            BTreeMap::from([("lunar-lander".to_string(), lander)])
+        );
+        // Its own revisions pass; others are refused, naming the field and both.
+        checked
+            .config()
+            .clone()
+            .check_as("uniform", Path::new("uniform.json"))
+            .unwrap();
+        let mut old = run;
+        old.revisions.insert("lunar-lander".into(), lander - 1);
+        let e = format!(
+            "{:#}",
+            old.check_as("uniform", Path::new("uniform.json")).err().unwrap()
+        );
+        assert!(e.contains("revisions"), "{e}");
+        assert!(e.contains(&format!("\"lunar-lander\":{}", lander - 1)), "{e}");
+        assert!(
+            e.contains(&format!("this build's tasks are {{\"lunar-lander\":{lander}}}")),
+            "{e}"
+        );
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! program (`{"cmd": "python3 python/gym_env.py CartPole-v1"}`), checked into a [`RunTask`] that
 //! builds them.
 
+use std::collections::BTreeMap;
 use std::time::Duration;
 
 use il_core::{ConfigError, Env, FieldPath, Space};
@@ -151,6 +152,18 @@ impl RunTask {
             expert: expert_maker,
         };
         Ok((task, built))
+    }
+
+    /// The revision of each registered task this run's env and expert come from (empty for
+    /// external programs, whose changes this build cannot see).
+    pub fn revisions(&self) -> BTreeMap<String, u32> {
+        [&self.env, &self.expert]
+            .into_iter()
+            .filter_map(|m| match m {
+                Maker::Task(task) => Some((task.name().to_string(), task.revision())),
+                Maker::Program { .. } => None,
+            })
+            .collect()
     }
 
     /// A fresh env (an external one is a new process).

@@ -5,6 +5,7 @@
 //! in [`SolverSettings`] and the crate README. The rapier world is built and stepped in
 //! `physics`; the built-in expert is in `heuristic`.
 
+mod contacts;
 mod heuristic;
 mod physics;
 mod render;
@@ -91,8 +92,8 @@ impl Default for SolverSettings {
         SolverSettings {
             substeps: 4,
             pgs_iterations: 1,
-            contact_frequency: 60.0,
-            contact_damping_ratio: 1.0,
+            contact_frequency: 45.0,
+            contact_damping_ratio: 2.0,
             touch_margin: 0.005,
             ccd: true,
         }
@@ -198,11 +199,22 @@ pub(crate) fn shaping(s: &[f64; 8]) -> f64 {
 
 struct World {
     physics: PhysicsWorld,
+    /// The lander's body, whose frame sits at its centre of mass (see `build_world`).
     lander: RigidBodyHandle,
+    /// The lander's centre of mass above the original's body origin, in body coordinates.
+    lander_com: Vector,
     legs: [RigidBodyHandle; 2],
     joints: [MultibodyJointHandle; 2],
     lander_collider: ColliderHandle,
     leg_colliders: [ColliderHandle; 2],
+    /// The bottom edge and the terrain's polyline.
+    ground_colliders: [ColliderHandle; 2],
+    /// Box2D's contact bookkeeping of each leg, which sets its flag.
+    leg_contacts: [contacts::LegContacts; 2],
+    /// Each leg's AABB and origin at the end of the last step.
+    leg_bounds: [(contacts::Bounds, [f32; 2]); 2],
+    /// Physics steps since the reset.
+    steps: u64,
     terrain: Terrain,
     /// Box2D's per-body sleep timers: lander, leg 0, leg 1.
     sleep_time: [f32; 3],
@@ -210,6 +222,30 @@ struct World {
     prev_wrapped_angle: f32,
     leg_contact: [bool; 2],
     game_over: bool,
+}
+
+impl World {
+    /// The lander's centre-of-mass velocity and angular velocity at the end of the last step.
+    ///
+    /// Rapier writes a multibody's velocities back to its bodies at the start of each substep,
+    /// not after the last one, so `RigidBody::linvel` lags by a substep (a quarter of the
+    /// step's engine impulse and gravity: the reset's observation showed 75 % of the initial
+    /// push). The velocity is read from the multibody's own state instead.
+    fn lander_velocity(&self) -> (Vector, f32) {
+        let (multibody, _) = self
+            .physics
+            .multibody_joints
+            .get(self.joints[0])
+            .expect("the legs' joints stay in the multibody");
+        let v = multibody.body_jacobian(0) * multibody.generalized_velocity();
+        (Vector::new(v[0], v[1]), v[2])
+    }
+
+    /// The original's body origin of the lander, in world coordinates.
+    fn lander_origin(&self) -> Vector {
+        let b = &self.physics.bodies[self.lander];
+        b.translation() - *b.rotation() * self.lander_com
+    }
 }
 
 /// LunarLander-v3 on rapier2d. Observation: 8 values (see the crate README); actions: 4 discrete
@@ -222,6 +258,9 @@ pub struct LunarLander {
     settings: SolverSettings,
     world: Option<World>,
     rng: SeededRng,
+    /// The original's draws being replayed instead of `rng` (see [`LunarLander::reset_replaying`]),
+    /// with the index of the next one.
+    replay: Option<(Vec<f64>, usize)>,
     prev_shaping: f64,
     last_parts: Option<RewardParts>,
     t: usize,
@@ -270,6 +309,7 @@ impl LunarLander {
             settings,
             world: None,
             rng: SeededRng::seed_from_u64(0),
+            replay: None,
             prev_shaping: 0.0,
             last_parts: None,
             t: 0,
@@ -297,9 +337,8 @@ impl LunarLander {
     pub fn lander_state(&self) -> Option<LanderState> {
         let w = self.world.as_ref()?;
         let b = &w.physics.bodies;
-        let lander = &b[w.lander];
-        let v = lander.linvel();
-        let p = lander.translation();
+        let (v, angvel) = w.lander_velocity();
+        let p = w.lander_origin();
         let leg = |i: usize| {
             let t = b[w.legs[i]].translation();
             [t.x, t.y]
@@ -308,7 +347,7 @@ impl LunarLander {
             position: [p.x, p.y],
             velocity: [v.x, v.y],
             angle: w.angle,
-            angular_velocity: lander.angvel(),
+            angular_velocity: angvel,
             leg_positions: [leg(0), leg(1)],
             leg_angles: [b[w.legs[0]].rotation().angle(), b[w.legs[1]].rotation().angle()],
             leg_contact: w.leg_contact,
@@ -327,6 +366,74 @@ fn to_obs(state: &[f64; 8]) -> Observation {
     Observation::vector(state.iter().map(|&v| v as f32).collect())
 }
 
+impl LunarLander {
+    /// Resets from the original's random draws instead of a seed, to compare this port with
+    /// Gymnasium's from the same terrain, push and engine dispersions (`bench/fidelity/`).
+    ///
+    /// `draws` are the values of the original's successive `np_random.uniform` calls: the 12
+    /// terrain heights in `[0, H/2)`, the 2 components of the initial force in `[-1000, 1000)`,
+    /// then 2 engine dispersions in `[-1, 1)` for every physics step, the reset's own no-op step
+    /// first. The following steps go on taking dispersions from `draws`; a step for which two
+    /// are not left is an error. The next [`Env::reset`] goes back to seeded draws.
+    pub fn reset_replaying(&mut self, draws: Vec<f64>) -> Result<Reset, EnvError> {
+        const FIRST: usize = CHUNKS + 1 + 2 + 2;
+        if draws.len() < FIRST {
+            return Err(EnvError::Other(format!(
+                "LunarLander replay: a reset needs at least {FIRST} draws (12 heights, 2 force components, 2 dispersions), got {}",
+                draws.len()
+            )));
+        }
+        for (i, &d) in draws.iter().enumerate() {
+            let (what, lo, hi) = match i {
+                0..=CHUNKS => ("terrain height", 0.0, H / 2.0),
+                12 | 13 => ("initial force", -INITIAL_RANDOM, INITIAL_RANDOM),
+                _ => ("dispersion", -1.0, 1.0),
+            };
+            if !(lo..=hi).contains(&d) {
+                return Err(EnvError::Other(format!(
+                    "LunarLander replay: draw {i} (a {what}) = {d} is outside [{lo}, {hi}]"
+                )));
+            }
+        }
+        self.replay = Some((draws, 0));
+        Ok(self.reset_from_draws())
+    }
+
+    /// The next random value in `[lo, hi)`: replayed, or drawn from the seeded generator.
+    fn draw(&mut self, lo: f64, hi: f64) -> f64 {
+        match &mut self.replay {
+            Some((draws, next)) => {
+                *next += 1;
+                draws[*next - 1]
+            }
+            None => self.rng.random_range(lo..hi),
+        }
+    }
+
+    /// The body of a reset, once the draws' source is set.
+    fn reset_from_draws(&mut self) -> Reset {
+        let mut height = [0.0; CHUNKS + 1];
+        for h in &mut height {
+            *h = self.draw(0.0, H / 2.0);
+        }
+        let fx = self.draw(-INITIAL_RANDOM, INITIAL_RANDOM);
+        let fy = self.draw(-INITIAL_RANDOM, INITIAL_RANDOM);
+        // The original pushes the lander and returns the observation of an internal no-op
+        // step (its reward is dropped but it sets the shaping baseline). The world is built as
+        // Box2D leaves it after that step; the step's two dispersion draws are still taken.
+        let world = self.build_world(Terrain::from_heights(height), [fx, fy]);
+        self.draw(-1.0, 1.0);
+        self.draw(-1.0, 1.0);
+        let state = world.state();
+        self.world = Some(world);
+        self.prev_shaping = shaping(&state);
+        self.last_parts = None;
+        self.t = 0;
+        self.running = true;
+        Reset::new(to_obs(&state))
+    }
+}
+
 impl Env for LunarLander {
     fn observation_space(&self) -> &Space {
         &self.obs_space
@@ -342,28 +449,8 @@ impl Env for LunarLander {
 
     fn reset(&mut self, seed: u64) -> Result<Reset, EnvError> {
         self.rng = SeededRng::seed_from_u64(seed);
-        let mut height = [0.0; CHUNKS + 1];
-        for h in &mut height {
-            *h = self.rng.random_range(0.0..H / 2.0);
-        }
-        let mut world = self.build_world(Terrain::from_heights(height));
-        let fx = self.rng.random_range(-INITIAL_RANDOM..INITIAL_RANDOM);
-        let fy = self.rng.random_range(-INITIAL_RANDOM..INITIAL_RANDOM);
-        world.physics.bodies[world.lander].add_force(Vector::new(fx as f32, fy as f32), true);
-        self.world = Some(world);
-        // The original returns the observation of an internal no-op step; its reward is dropped
-        // but it sets the shaping baseline.
-        let noop = if self.continuous {
-            Action::Continuous(vec![0.0, 0.0])
-        } else {
-            Action::Discrete(0)
-        };
-        let (state, _, _) = self.physics_step(&noop);
-        self.prev_shaping = shaping(&state);
-        self.last_parts = None;
-        self.t = 0;
-        self.running = true;
-        Ok(Reset::new(to_obs(&state)))
+        self.replay = None;
+        Ok(self.reset_from_draws())
     }
 
     fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
@@ -371,6 +458,16 @@ impl Env for LunarLander {
             return Err(EnvError::NotRunning);
         }
         self.action_space.check_action(action)?;
+        if let Some((draws, next)) = &self.replay
+            && draws.len() < next + 2
+        {
+            return Err(EnvError::Other(format!(
+                "LunarLander replay: step {} needs 2 more dispersion draws and {} are left of {}",
+                self.t,
+                draws.len() - next,
+                draws.len()
+            )));
+        }
         let (state, m_power, s_power) = self.physics_step(action);
         let shaping_now = shaping(&state);
         let mut reward = shaping_now - self.prev_shaping - 0.30 * m_power - 0.03 * s_power;

@@ -45,7 +45,9 @@ fn the_bodies_have_the_originals_mass() {
     let w = env.world.as_ref().unwrap();
     let lander = &w.physics.bodies[w.lander];
     assert!((lander.mass() - 4.8167).abs() < 1e-3, "lander mass {}", lander.mass());
-    assert!((lander.local_center_of_mass().y - 0.1013).abs() < 1e-3);
+    // The body frame sits at the centre of mass, 0.1013 m above the original's origin.
+    assert!(lander.local_center_of_mass().length() < 1e-6);
+    assert!((w.lander_com.y - 0.1013).abs() < 1e-3 && w.lander_com.x.abs() < 1e-6);
     let leg = &w.physics.bodies[w.legs[0]];
     assert!((leg.mass() - 0.0711).abs() < 1e-3, "leg mass {}", leg.mass());
 }
@@ -222,7 +224,7 @@ fn trajectory_hash(continuous: bool) -> u64 {
 
 #[test]
 fn the_same_seed_gives_a_bit_identical_trajectory() {
-    const GOLDEN: [u64; 2] = [0xd65e_4a65_aed3_bda9, 0xfae4_0c11_6219_0f3d];
+    const GOLDEN: [u64; 2] = [0x6f03_9215_57f1_2be7, 0xf96f_3ff0_9cd5_3714];
     let got = [trajectory_hash(false), trajectory_hash(true)];
     assert_eq!(got, [trajectory_hash(false), trajectory_hash(true)], "two runs differ");
     assert_eq!(
@@ -230,4 +232,151 @@ fn the_same_seed_gives_a_bit_identical_trajectory() {
         "the LunarLander trajectories changed (new hashes {got:#x?}); if the change is intended, \
          set GOLDEN in crates/il-envs/src/lunar_lander/tests.rs to the new hashes"
     );
+}
+
+/// Gymnasium 1.4's draws for `reset(seed=0)`: 12 heights, the push, the reset step's two
+/// dispersions (printed by recording `np_random.uniform` as `bench/fidelity` does).
+const GYMNASIUM_SEED_0_DRAWS: [f64; 16] = [
+    4.246411248809696,
+    1.7985780917591354,
+    0.27315682624129795,
+    0.11018423685686063,
+    5.421801594668483,
+    6.085037181851479,
+    4.044238505114532,
+    4.8633104065599895,
+    3.624166609769486,
+    6.233816158585122,
+    5.439023694143548,
+    0.0182566678009873,
+    714.8085531751387,
+    -932.8288493890713,
+    0.45931089285988813,
+    -0.648688758794882,
+];
+
+#[test]
+fn from_gymnasiums_draws_the_first_observation_and_the_free_fall_are_gymnasiums() {
+    let mut draws = GYMNASIUM_SEED_0_DRAWS.to_vec();
+    draws.extend([0.0; 40]);
+    let mut env = LunarLander::discrete();
+    let first = env.reset_replaying(draws).unwrap().obs.to_vec();
+    // Gymnasium's `reset(seed=0)` observation.
+    let gymnasium = [
+        0.005_706_119,
+        1.399_033_7,
+        0.577_965_3,
+        -0.528_299_7,
+        -0.006_605_304,
+        -0.130_917_65,
+    ];
+    for (k, (ours, theirs)) in first.iter().zip(gymnasium).enumerate() {
+        assert!(
+            (ours - theirs).abs() < 2e-4,
+            "value {k}: ours {ours}, Gymnasium {theirs}"
+        );
+    }
+    let mut obs = first;
+    for _ in 0..20 {
+        obs = env.step(&Action::Discrete(0)).unwrap().obs.to_vec();
+    }
+    // Gymnasium after 20 no-op steps. The velocities agree closely; the positions drift by
+    // rapier's substepping of gravity (0.0015 m a step, 3/8 g dt^2 against Box2D's one Euler step).
+    let gymnasium = [
+        0.119_876_38,
+        1.035_865_5,
+        0.577_535_75,
+        -1.060_742_3,
+        -0.135_745_69,
+        -0.128_964_1,
+    ];
+    let tolerance = [2e-3, 6e-3, 2e-3, 2e-3, 2e-3, 2e-3];
+    for k in 0..6 {
+        assert!(
+            (obs[k] - gymnasium[k]).abs() < tolerance[k],
+            "value {k} after 20 steps: ours {}, Gymnasium {}",
+            obs[k],
+            gymnasium[k]
+        );
+    }
+}
+
+#[test]
+fn a_spinning_lander_keeps_its_centre_of_mass_on_a_line_and_its_angular_momentum() {
+    let mut env = LunarLander::discrete();
+    env.reset(0).unwrap();
+    let w = env.world.as_mut().unwrap();
+    w.physics.gravity = Vector::new(0.0, 0.0);
+    let bodies = [w.lander, w.legs[0], w.legs[1]];
+    let momenta = |w: &World| {
+        let (mut mass, mut com, mut p) = (0.0, Vector::new(0.0, 0.0), Vector::new(0.0, 0.0));
+        for &h in &bodies {
+            let b = &w.physics.bodies[h];
+            mass += b.mass();
+            com += b.center_of_mass() * b.mass();
+        }
+        com /= mass;
+        let mut l = 0.0;
+        for &h in &bodies {
+            let b = &w.physics.bodies[h];
+            p += b.linvel() * b.mass();
+            let r = b.center_of_mass() - com;
+            l += b.mass_properties().effective_angular_inertia() * b.angvel() + b.mass() * r.perp_dot(b.linvel());
+        }
+        (com, p / mass, l)
+    };
+    // Spin it up with a pure torque, then let it turn freely for two seconds. (Turning the root
+    // about its origin instead of its centre of mass made the centre wobble by 0.1 m, and
+    // rapier's default multibody damping lost 2 % of the angular momentum a second.)
+    for _ in 0..5 {
+        w.physics.bodies[w.lander].add_torque(50.0, true);
+        w.physics.step();
+        w.physics.bodies[w.lander].reset_torques(false);
+    }
+    // The bodies' own velocities lag the multibody's by a substep (see `lander_velocity`).
+    w.physics.step();
+    let (com0, v0, l0) = momenta(w);
+    assert!(l0.abs() > 3.0, "the torque spun it up: {l0}");
+    let dt = w.physics.integration_parameters.dt;
+    for n in 1..=100 {
+        w.physics.step();
+        let (com, _, l) = momenta(w);
+        let drift = (com - (com0 + v0 * (n as f32 * dt))).length();
+        assert!(drift < 5e-3, "step {n}: the centre of mass left its line by {drift} m");
+        assert!(
+            (l - l0).abs() < 0.01 * l0.abs(),
+            "step {n}: angular momentum {l} from {l0}"
+        );
+    }
+}
+
+#[test]
+fn replayed_draws_are_checked_and_must_last() {
+    let mut env = LunarLander::discrete();
+    let err = env.reset_replaying(vec![1.0; 15]).unwrap_err().to_string();
+    assert!(err.contains("at least 16 draws") && err.contains("got 15"), "{err}");
+    let mut bad = GYMNASIUM_SEED_0_DRAWS.to_vec();
+    bad[12] = 1500.0;
+    let err = env.reset_replaying(bad).unwrap_err().to_string();
+    assert!(err.contains("draw 12 (a initial force) = 1500"), "{err}");
+    let mut bad = GYMNASIUM_SEED_0_DRAWS.to_vec();
+    bad[3] = f64::NAN;
+    let err = env.reset_replaying(bad).unwrap_err().to_string();
+    assert!(err.contains("draw 3 (a terrain height) = NaN"), "{err}");
+    // Two steps' worth of dispersions, then an error naming the step.
+    let mut draws = GYMNASIUM_SEED_0_DRAWS.to_vec();
+    draws.extend([0.5; 4]);
+    env.reset_replaying(draws).unwrap();
+    env.step(&Action::Discrete(2)).unwrap();
+    env.step(&Action::Discrete(2)).unwrap();
+    let err = env.step(&Action::Discrete(2)).unwrap_err().to_string();
+    assert!(
+        err.contains("step 2 needs 2 more dispersion draws and 0 are left of 20"),
+        "{err}"
+    );
+    // A seeded reset leaves the replay behind.
+    env.reset(0).unwrap();
+    for _ in 0..10 {
+        env.step(&Action::Discrete(2)).unwrap();
+    }
 }
