@@ -78,7 +78,7 @@ impl Job<'_> {
                 episodes,
             } => results
                 .read_baseline(&figure.config.id)
-                .is_ok_and(|b| b.episodes as u64 == *episodes && b.revisions == figure.runs[0].task().revisions()),
+                .is_ok_and(|b| b.episodes as u64 == *episodes && b.is_of(&figure.runs[0].task().revisions())),
             Job::Run { dir, run, .. } => dir.is_done() && dir.holds_config(run.config()),
         }
     }

@@ -132,6 +132,18 @@ pub struct ExpertBaseline {
     pub revisions: std::collections::BTreeMap<String, u32>,
 }
 
+impl ExpertBaseline {
+    /// Whether it was measured with these task revisions (one written before revisions were
+    /// recorded was measured with revision 1 of each task, as a run folder's config).
+    pub fn is_of(&self, revisions: &std::collections::BTreeMap<String, u32>) -> bool {
+        if self.revisions.is_empty() {
+            revisions.values().all(|&r| r == 1)
+        } else {
+            self.revisions == *revisions
+        }
+    }
+}
+
 /// One invocation of `reproduce-figures` on a results folder.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Invocation {
@@ -362,4 +374,31 @@ pub struct RunLock {
 /// Saves `learner` at `path`, atomically.
 pub fn save_learner(learner: &NetLearner, path: &Path) -> anyhow::Result<()> {
     write_atomically(path, &learner.to_bytes()?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::BTreeMap;
+
+    #[test]
+    fn an_expert_baseline_is_of_the_revisions_it_was_measured_with_and_an_unrecorded_one_of_revision_1() {
+        let measured = |revisions: &[(&str, u32)]| ExpertBaseline {
+            episodes: 10,
+            mean_return: 1.0,
+            return_ci: 0.1,
+            success_rate: None,
+            mean_length: 5.0,
+            revisions: revisions.iter().map(|&(t, r)| (t.to_string(), r)).collect(),
+        };
+        let now = BTreeMap::from([("lunar-lander".to_string(), 2)]);
+        assert!(measured(&[("lunar-lander", 2)]).is_of(&now));
+        assert!(!measured(&[("lunar-lander", 1)]).is_of(&now));
+        assert!(!measured(&[]).is_of(&now), "written before revisions: revision 1");
+        assert!(measured(&[]).is_of(&BTreeMap::from([("invaders".to_string(), 1)])));
+        // Read from a file of the old format.
+        let old: ExpertBaseline =
+            serde_json::from_str(r#"{"episodes": 3, "mean_return": 1, "return_ci": 0, "mean_length": 2}"#).unwrap();
+        assert!(old.revisions.is_empty());
+    }
 }
