@@ -163,31 +163,61 @@ pub fn verdict(ours: Option<f64>, ran_to: f64, thesis: Option<&ThesisValue>) -> 
 /// than the baseline to reach a level.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct AgainstBaseline {
-    /// Reached it with fewer queries, or reached it where the baseline did not.
+    /// Reached it with fewer queries, or reached it before the baseline's runs ended unreached.
     pub fewer: usize,
-    /// Needed more, or did not reach it where the baseline did.
+    /// Needed more, or ran at least as long as the baseline needed without reaching it.
     pub more: usize,
-    /// Neither reached it.
+    /// Undecided: the runs that did not reach it stopped too soon to tell.
     pub open: usize,
 }
 
-/// Counts the methods (all but `baseline`, an index into `reaches`) against the baseline.
-pub fn against_baseline(reaches: &[Reach], baseline: usize) -> AgainstBaseline {
-    let d = reaches[baseline].mean_curve;
+/// Where one method reached a level, for the count against the baseline: the crossing, and the
+/// queries its runs went to.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Crossing {
+    /// The first crossing, if any.
+    pub at: Option<f64>,
+    /// The queries the runs went to (for a crossing that is not there, how far it was looked for).
+    pub ran_to: f64,
+}
+
+impl Crossing {
+    /// The thesis's value as a crossing: reached at its queries, or not within its range.
+    pub fn of_thesis(value: &ThesisValue) -> Crossing {
+        match *value {
+            ThesisValue::Reached { queries } => Crossing {
+                at: Some(queries),
+                ran_to: queries,
+            },
+            ThesisValue::NotReached { not_reached_by } => Crossing {
+                at: None,
+                ran_to: not_reached_by,
+            },
+        }
+    }
+}
+
+/// Counts the methods (all but `baseline`, an index into `crossings`) against the baseline. A
+/// method that did not reach the level counts as needing more only if its runs went at least as
+/// far as the baseline's crossing; one that reached it where the baseline did not counts as
+/// needing fewer only if it did so before the baseline's runs ended. Anything else is open.
+pub fn against_baseline(crossings: &[Crossing], baseline: usize) -> AgainstBaseline {
+    let b = crossings[baseline];
     let mut count = AgainstBaseline {
         fewer: 0,
         more: 0,
         open: 0,
     };
-    for (i, r) in reaches.iter().enumerate() {
+    for (i, m) in crossings.iter().enumerate() {
         if i == baseline {
             continue;
         }
-        match (r.mean_curve, d) {
+        match (m.at, b.at) {
             (Some(q), Some(d)) if q < d => count.fewer += 1,
-            (Some(_), None) => count.fewer += 1,
-            (None, None) => count.open += 1,
-            _ => count.more += 1,
+            (Some(_), Some(_)) => count.more += 1,
+            (Some(q), None) if q <= b.ran_to => count.fewer += 1,
+            (None, Some(d)) if m.ran_to >= d => count.more += 1,
+            _ => count.open += 1,
         }
     }
     count
@@ -322,31 +352,61 @@ mod tests {
         assert!(Verdict::More { ratio: 3.0 }.disagrees());
     }
 
-    fn reach(q: Option<f64>) -> Reach {
-        Reach {
-            mean_curve: q,
-            mean_curve_raw: q,
-            per_seed: vec![q],
-        }
+    fn at(q: Option<f64>, ran_to: f64) -> Crossing {
+        Crossing { at: q, ran_to }
     }
 
     #[test]
     fn methods_are_counted_against_the_baseline_whatever_its_position() {
-        // Baseline at index 1 reached at 500: one faster, one slower, one never, one where it never.
-        let reaches = [reach(Some(100.0)), reach(Some(500.0)), reach(Some(900.0)), reach(None)];
+        // Baseline at index 1 reached at 500: one faster, one slower, one that ran past 500
+        // without reaching it, one that stopped at 400 unreached (undecided).
+        let crossings = [
+            at(Some(100.0), 1000.0),
+            at(Some(500.0), 3000.0),
+            at(Some(900.0), 1000.0),
+            at(None, 1000.0),
+            at(None, 400.0),
+        ];
         assert_eq!(
-            against_baseline(&reaches, 1),
+            against_baseline(&crossings, 1),
             AgainstBaseline {
                 fewer: 1,
                 more: 2,
-                open: 0
+                open: 1
             }
         );
-        let reaches = [reach(None), reach(Some(10.0)), reach(None)];
+        // The baseline never reached it within 50: reached at 10 is fewer, at 80 undecided,
+        // never is undecided.
+        let crossings = [
+            at(None, 50.0),
+            at(Some(10.0), 100.0),
+            at(Some(80.0), 100.0),
+            at(None, 100.0),
+        ];
         assert_eq!(
-            against_baseline(&reaches, 0),
+            against_baseline(&crossings, 0),
             AgainstBaseline {
                 fewer: 1,
+                more: 0,
+                open: 2
+            }
+        );
+    }
+
+    #[test]
+    fn the_thesiss_values_count_like_runs() {
+        // LunarLander's: DAgger ~2800, uniform ~200, QBC not reached by 800, QBC + density ~320.
+        let thesis = [
+            ThesisValue::Reached { queries: 2800.0 },
+            ThesisValue::Reached { queries: 200.0 },
+            ThesisValue::NotReached { not_reached_by: 800.0 },
+            ThesisValue::Reached { queries: 320.0 },
+        ];
+        let crossings: Vec<Crossing> = thesis.iter().map(Crossing::of_thesis).collect();
+        assert_eq!(
+            against_baseline(&crossings, 0),
+            AgainstBaseline {
+                fewer: 2,
                 more: 0,
                 open: 1
             }

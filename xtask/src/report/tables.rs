@@ -5,7 +5,7 @@
 use std::fmt::Write as _;
 
 use crate::compare::{
-    MethodRuns, Reach, Verdict, against_baseline, differences, final_ranking, level_value, reach, verdict,
+    Crossing, MethodRuns, Reach, Verdict, against_baseline, differences, final_ranking, level_value, reach, verdict,
 };
 use crate::curves::mean_ci;
 use crate::deviations::Deviation;
@@ -151,24 +151,41 @@ pub(super) fn threshold_table(
             !figure.config.controls.contains_key(id) && !figure.config.is_reference(id)
         })
         .collect();
-    let compared: Vec<Reach> = counted.iter().map(|&i| reaches[i].clone()).collect();
+    let compared: Vec<Crossing> = counted
+        .iter()
+        .map(|&i| Crossing {
+            at: reaches[i].mean_curve,
+            ran_to: methods[i].common_queries(),
+        })
+        .collect();
     if let Some(k) = counted
         .iter()
         .position(|&i| methods[i].method == figure.config.baseline)
     {
         let count = against_baseline(&compared, k);
         let others = compared.len() - 1;
+        // The thesis's own numbers, counted the same way (where it gives one for every method).
+        let thesis: Option<Vec<Crossing>> = counted
+            .iter()
+            .map(|&i| t.thesis.get(&methods[i].method).map(Crossing::of_thesis))
+            .collect();
+        let theirs = thesis.map(|c| against_baseline(&c, k));
         let k = counted[k];
+        let thesis_says = theirs.map_or_else(
+            || "it gives no number for every method; its claim is that every variant needs fewer".to_string(),
+            |c| format!("{} needed fewer, {} more, {} undecided", c.fewer, c.more, c.open),
+        );
         let _ = writeln!(
             out,
             "\nQE-DAgger against {}, to reach {}: {} of {others} variants needed fewer queries, {} needed \
-             more or did not reach it, {} undecided (neither reached it within these runs). The thesis: \
-             every variant needed fewer.",
+             more (or ran as long as it needed without reaching it), {} undecided (not reached by runs that \
+             stopped before the other's crossing). The thesis, by its own numbers: {thesis_says}.",
             methods[k].label, t.label, count.fewer, count.more, count.open,
         );
-        if count.more > 0 {
+        let thesis_more = theirs.map_or(0, |c| c.more);
+        if count.more > thesis_more {
             disagreements.push(format!(
-                "{}: {} of {others} QE-DAgger variants did not need fewer queries than {}",
+                "{}: {} of {others} QE-DAgger variants did not need fewer queries than {} (the thesis: {thesis_more})",
                 t.label, count.more, methods[k].label
             ));
         }
