@@ -38,8 +38,8 @@ def push(o):
     grip, obj, goal = o[0:3], o[3:6], o[-3:]
     dx, dy = goal[0] - obj[0], goal[1] - obj[1]
     norm = math.hypot(dx, dy)
-    if norm < 1e-6:
-        return [0.0, 0.0, 0.0, -1.0]
+    if norm < 0.02:
+        return [0.0, 0.0, 0.0, -1.0]  # there: keep still (success is judged at the end)
     ux, uy = dx / norm, dy / norm
     # The grip relative to the block, along the push direction and across it.
     rx, ry = grip[0] - obj[0], grip[1] - obj[1]
@@ -53,6 +53,8 @@ def push(o):
     pre = [obj[0] - ux * (BLOCK_HALF + 0.04), obj[1] - uy * (BLOCK_HALF + 0.04)]
     if math.hypot(grip[0] - pre[0], grip[1] - pre[1]) < 0.01:
         return towards(grip, pre + [low], -1.0)
+    if grip[2] < low + 0.05:
+        return towards(grip, [grip[0], grip[1], low + 0.06], -1.0)  # up first, clear of the block
     # Travel above the block's height, then come down behind it.
     return towards(grip, pre + [low + 0.06], -1.0)
 

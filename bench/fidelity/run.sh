@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Generates docs/FIDELITY.md: our environments side by side with the originals, from the same
 # random draws and actions. Sets up bench/fidelity/.venv on first use (setup.sh; needs PyPI).
-# Outside CI. EPISODES (default 1000) LunarLander seeds per variant, FETCH_EPISODES (default 200)
-# Fetch seeds per cell; takes about 5 minutes on 2 cores.
+# Outside CI. EPISODES (default 1000) LunarLander seeds per variant, FETCH_EPISODES (default 1000)
+# Fetch seeds per cell; takes about 15 minutes on 2 cores.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/../.." && pwd)"
 here="$root/bench/fidelity"
@@ -23,7 +23,7 @@ fetch="$(mktemp)"
 trap 'rm -f "$tables" "$fetch"' EXIT
 "$python" "$here/lunar_lander.py" --episodes "$episodes" --replay "$replay" --sweep "$sweep" \
   --json "$here/lunar_lander.json" > "$tables"
-"$python" "$here/fetch.py" --episodes "${FETCH_EPISODES:-200}" --python "$python" > "$fetch"
+"$python" "$here/fetch.py" --episodes "${FETCH_EPISODES:-1000}" --python "$python" > "$fetch"
 versions="$("$python" -c 'import gymnasium, Box2D; print(f"Gymnasium {gymnasium.__version__}, Box2D {Box2D.__version__}")')"
 {
   cat <<HEADER
@@ -83,10 +83,11 @@ original gives each expert the same success on both.
 FOOTER
   cat "$fetch"
   cat <<'FOOTER'
-Known differences of our Fetch ports (measured in earlier work, not changed yet; issue 14): our table
-stop is rigid and frictionless at a pressed-in height (on MuJoCo the fingertips drag on the
-table), the Push working height is 6 mm low, the finger velocities in the observation are always
-0, and only the fingers collide with the block.
+Known differences of our Fetch ports that these successes do not show (measured in earlier work,
+not changed yet; issue 14): our table stop is rigid and frictionless at a pressed-in height (on
+MuJoCo the fingertips drag on the table), the Push working height is 6 mm low, the finger
+velocities in the observation are always 0 (a learner sees them), and only the fingers collide
+with the block.
 FOOTER
 } > "$root/docs/FIDELITY.md"
 echo "wrote docs/FIDELITY.md"
