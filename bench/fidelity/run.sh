@@ -24,7 +24,7 @@ trap 'rm -f "$tables" "$fetch"' EXIT
 "$python" "$here/lunar_lander.py" --episodes "$episodes" --replay "$replay" --sweep "$sweep" \
   --json "$here/lunar_lander.json" > "$tables"
 "$python" "$here/fetch.py" --episodes "${FETCH_EPISODES:-1000}" --python "$python" > "$fetch"
-versions="$("$python" -c 'import gymnasium, Box2D; print(f"Gymnasium {gymnasium.__version__}, Box2D {Box2D.__version__}")')"
+versions="$("$python" -c 'from importlib.metadata import version as v; print(", ".join(f"{name} {v(package)}" for name, package in [("Gymnasium", "gymnasium"), ("Box2D", "box2d"), ("Gymnasium-Robotics", "gymnasium-robotics"), ("MuJoCo", "mujoco")]))')"
 {
   cat <<HEADER
 # Fidelity: our environments side by side with the originals
