@@ -386,12 +386,12 @@ impl LunarLander {
         for (i, &d) in draws.iter().enumerate() {
             let (what, lo, hi) = match i {
                 0..=CHUNKS => ("terrain height", 0.0, H / 2.0),
-                12 | 13 => ("initial force", -INITIAL_RANDOM, INITIAL_RANDOM),
+                12 | 13 => ("initial force component", -INITIAL_RANDOM, INITIAL_RANDOM),
                 _ => ("dispersion", -1.0, 1.0),
             };
             if !(lo..=hi).contains(&d) {
                 return Err(EnvError::Other(format!(
-                    "LunarLander replay: draw {i} (a {what}) = {d} is outside [{lo}, {hi}]"
+                    "LunarLander replay: draw {i} ({what}) = {d} is outside [{lo}, {hi}]"
                 )));
             }
         }

@@ -151,31 +151,29 @@ impl LunarLander {
             legs[k] = leg;
             leg_colliders[k] = leg_collider;
         }
-        // Rapier damps every angular degree of freedom of a multibody by default (0.1); Box2D
-        // damps none of the original's bodies or joints.
-        // The velocities Box2D leaves: the root's (its centre of mass, the body frame) and the
-        // legs' joints at rest.
-        if let Some((multibody, _)) = physics
+        let (multibody, _) = physics
             .multibody_joints
             .get_mut(joints[0].expect("both legs are jointed"))
-        {
-            multibody.damping_mut().fill(0.0);
-            let mut v = multibody.generalized_velocity_mut();
-            v.fill(0.0);
-            let com_velocity = Vector::new(start.linvel[0], start.linvel[1]);
-            v[0] = com_velocity.x;
-            v[1] = com_velocity.y;
-            v[2] = start.angvel;
-            // The lander's angle goes into the root's angle coordinate too: rapier's 2D free
-            // joint takes a root body's rotation without it, and its first integration would
-            // undo the rotation.
-            let mut turn = vec![0.0; multibody.ndofs()];
-            turn[2] = start.angle;
-            multibody.apply_displacements(&turn);
-            // The link poses and body Jacobians the first observation reads.
-            multibody.forward_kinematics(&physics.bodies, true);
-            multibody.update_rigid_bodies(&mut physics.bodies, true);
-        }
+            .expect("the legs' joints make one multibody");
+        // Rapier damps every angular degree of freedom of a multibody by default (0.1); Box2D
+        // damps none of the original's bodies or joints.
+        multibody.damping_mut().fill(0.0);
+        // The velocities Box2D leaves: the root's (of its frame, the centre of mass) and the
+        // legs' joints at rest.
+        let mut v = multibody.generalized_velocity_mut();
+        v.fill(0.0);
+        v[0] = start.linvel[0];
+        v[1] = start.linvel[1];
+        v[2] = start.angvel;
+        // The lander's angle goes into the root's angle coordinate too: rapier's 2D free joint
+        // takes a root body's rotation without it, and its first integration would undo the
+        // rotation.
+        let mut turn = vec![0.0; multibody.ndofs()];
+        turn[2] = start.angle;
+        multibody.apply_displacements(&turn);
+        // The link poses and body Jacobians the first observation reads.
+        multibody.forward_kinematics(&physics.bodies, true);
+        multibody.update_rigid_bodies(&mut physics.bodies, true);
         let leg_bounds = leg_colliders.map(|c| leg_bounds(&physics, c));
         World {
             lander,

@@ -358,11 +358,14 @@ fn replayed_draws_are_checked_and_must_last() {
     let mut bad = GYMNASIUM_SEED_0_DRAWS.to_vec();
     bad[12] = 1500.0;
     let err = env.reset_replaying(bad).unwrap_err().to_string();
-    assert!(err.contains("draw 12 (a initial force) = 1500"), "{err}");
+    assert!(
+        err.contains("draw 12 (initial force component) = 1500 is outside [-1000, 1000]"),
+        "{err}"
+    );
     let mut bad = GYMNASIUM_SEED_0_DRAWS.to_vec();
     bad[3] = f64::NAN;
     let err = env.reset_replaying(bad).unwrap_err().to_string();
-    assert!(err.contains("draw 3 (a terrain height) = NaN"), "{err}");
+    assert!(err.contains("draw 3 (terrain height) = NaN"), "{err}");
     // Two steps' worth of dispersions, then an error naming the step.
     let mut draws = GYMNASIUM_SEED_0_DRAWS.to_vec();
     draws.extend([0.5; 4]);
