@@ -2,6 +2,8 @@
 //! at once on one results folder (some killed midway), write what one uninterrupted process
 //! writes.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::Duration;
@@ -12,22 +14,6 @@ fn xtask() -> Command {
 
 fn output(mut c: Command) -> Output {
     c.output().expect("the xtask binary runs")
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("qe-xtask-crash-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-/// A run's records without their wall times, line by line.
-fn records(dir: &Path) -> Vec<String> {
-    std::fs::read_to_string(dir.join("records.jsonl"))
-        .unwrap_or_default()
-        .lines()
-        .map(|l| l.split(",\"wall_seconds\"").next().unwrap().to_string())
-        .collect()
 }
 
 /// A seeded xorshift, so the kill points are the same on every run of the test.
@@ -58,15 +44,9 @@ fn point_mass_config(dir: &Path) -> PathBuf {
     path
 }
 
+/// `cargo xtask run` of `config` into `out`, seed 3.
 fn run_command(config: &Path, out: &Path) -> Command {
-    let mut c = xtask();
-    c.args(["run", "--seed", "3", "--checkpoint-secs", "0", "--config"])
-        .arg(config)
-        .arg("--out")
-        .arg(out)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped());
-    c
+    common::run_command(config, out, 3)
 }
 
 /// The two tests spawn many processes; one at a time keeps each one's timing its own.
@@ -80,12 +60,12 @@ fn runs_killed_at_random_points_and_rerun_write_what_an_uninterrupted_run_writes
     } else {
         12
     };
-    let dir = temp_dir("kill");
+    let dir = common::temp_dir("crash", "kill");
     let config = point_mass_config(&dir);
     let whole = dir.join("whole");
     let o = output(run_command(&config, &whole));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let total = records(&whole).len() as u64;
+    let total = common::records(&whole).len() as u64;
 
     // Each kill lands while the run writes: once its records reach a random later line, after a
     // random few hundred microseconds more (inside an iteration, a record or a checkpoint). A
@@ -101,29 +81,29 @@ fn runs_killed_at_random_points_and_rerun_write_what_an_uninterrupted_run_writes
                 spawned <= 2 * total,
                 "round {round}: the run does not progress between kills"
             );
-            let done = records(&killed).len() as u64;
+            let done = common::records(&killed).len() as u64;
             if done >= total {
                 break;
             }
             // At least one more record before the kill, so that every round ends.
             let target = done + 1 + draws.below(total - done);
             let mut child = run_command(&config, &killed).spawn().unwrap();
-            while (records(&killed).len() as u64) < target && child.try_wait().unwrap().is_none() {
+            while (common::records(&killed).len() as u64) < target && child.try_wait().unwrap().is_none() {
                 std::thread::sleep(Duration::from_micros(200));
             }
             std::thread::sleep(Duration::from_micros(draws.below(800)));
             let _ = child.kill(); // SIGKILL; the run may have finished already
             landed += u64::from(!child.wait().unwrap().success());
             assert!(
-                records(&whole).starts_with(&records(&killed)),
+                common::records(&whole).starts_with(&common::records(&killed)),
                 "after a kill the records are a prefix of the uninterrupted run's"
             );
         }
         let o = output(run_command(&config, &killed));
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         assert_eq!(
-            records(&killed),
-            records(&whole),
+            common::records(&killed),
+            common::records(&whole),
             "round {round}: records, wall times aside"
         );
         let queries = |d: &Path| std::fs::read_to_string(d.join("queries.jsonl")).unwrap();
@@ -167,7 +147,7 @@ fn run_records(out: &Path) -> Vec<(String, Vec<String>)> {
     for method in std::fs::read_dir(&runs).unwrap() {
         let method = method.unwrap().path();
         let name = method.file_name().unwrap().to_string_lossy().to_string();
-        all.push((name, records(&method.join("seed-0"))));
+        all.push((name, common::records(&method.join("seed-0"))));
     }
     all.sort();
     all
@@ -209,7 +189,7 @@ fn assert_same_runs(got: &[(String, Vec<String>)], want: &[(String, Vec<String>)
 #[test]
 fn shards_run_at_once_on_one_folder_some_killed_write_what_one_process_writes() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = temp_dir("shards");
+    let dir = common::temp_dir("crash", "shards");
     let single = dir.join("single");
     let o = output(quick(&single, &[]));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -281,7 +261,7 @@ fn rerun_finishes_what_was_stopped(config: &Path, out: &Path, whole: &Path, what
     let e = String::from_utf8_lossy(&o.stderr).to_string();
     assert!(o.status.success(), "{what}, rerun: {e}");
     assert!(!e.contains("unreadable"), "{what}: a checkpoint was torn: {e}");
-    assert_eq!(records(out), records(whole), "{what}, rerun: records");
+    assert_eq!(common::records(out), common::records(whole), "{what}, rerun: records");
     let left: Vec<_> = std::fs::read_dir(out)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
@@ -354,7 +334,7 @@ fn run_on_a_disk_of(config: &Path, out: &Path, bytes: u64) -> Output {
 #[test]
 fn a_full_disk_at_any_write_stops_the_run_with_one_line_naming_the_file_and_loses_nothing() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = temp_dir("disk-full");
+    let dir = common::temp_dir("crash", "disk-full");
     let config = point_mass_config(&dir);
     let whole = dir.join("whole");
     let o = output(run_command(&config, &whole));
@@ -382,7 +362,7 @@ fn a_full_disk_at_any_write_stops_the_run_with_one_line_naming_the_file_and_lose
 #[test]
 fn runs_stopped_inside_every_kind_of_write_and_rerun_write_what_an_uninterrupted_run_writes() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = temp_dir("inside-writes");
+    let dir = common::temp_dir("crash", "inside-writes");
     let config = point_mass_config(&dir);
     let whole = dir.join("whole");
     let o = output(run_command(&config, &whole));

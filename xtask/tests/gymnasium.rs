@@ -6,8 +6,10 @@
 //! into it once. Without `python3` it is skipped with a message; so it is when the install fails,
 //! unless `QE_REQUIRE_PYTHON=1` (set by CI where PyPI answers), where that is a failure.
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::Duration;
 
 fn workspace_root() -> PathBuf {
@@ -67,13 +69,6 @@ fn python_or_skip(test: &str) -> Option<PathBuf> {
     }
 }
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("qe-xtask-gym-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 /// A CartPole run config: QE-DAgger, uniform selection, 2 labels per iteration.
 fn cartpole_config(dir: &Path, python: &Path) -> PathBuf {
     let root = workspace_root();
@@ -94,24 +89,9 @@ fn cartpole_config(dir: &Path, python: &Path) -> PathBuf {
     path
 }
 
+/// `cargo xtask run` of `config` into `out`, seed 1.
 fn run_command(config: &Path, out: &Path) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_xtask"));
-    c.args(["run", "--seed", "1", "--checkpoint-secs", "0", "--config"])
-        .arg(config)
-        .arg("--out")
-        .arg(out)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped());
-    c
-}
-
-/// A run's records without their wall times, line by line.
-fn records(dir: &Path) -> Vec<String> {
-    std::fs::read_to_string(dir.join("records.jsonl"))
-        .unwrap_or_default()
-        .lines()
-        .map(|l| l.split(",\"wall_seconds\"").next().unwrap().to_string())
-        .collect()
+    common::run_command(config, out, 1)
 }
 
 /// The last record, whole.
@@ -125,13 +105,13 @@ fn a_gymnasium_env_with_a_python_expert_runs_and_resumes_after_a_kill_like_a_bui
     let Some(python) = python_or_skip("the Gymnasium run") else {
         return;
     };
-    let dir = temp_dir("cartpole");
+    let dir = common::temp_dir("gym", "cartpole");
     let config = cartpole_config(&dir, &python);
 
     let whole = dir.join("whole");
     let o = run_command(&config, &whole).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let all = records(&whole);
+    let all = common::records(&whole);
     assert_eq!(all.len(), 16, "one record per iteration");
     let last = last_record(&whole);
     assert_eq!(
@@ -176,12 +156,12 @@ fn a_gymnasium_env_with_a_python_expert_runs_and_resumes_after_a_kill_like_a_bui
     // Killed after its fifth record, then rerun: the same records as the uninterrupted run.
     let killed = dir.join("killed");
     let mut child = run_command(&config, &killed).spawn().unwrap();
-    while records(&killed).len() < 5 && child.try_wait().unwrap().is_none() {
+    while common::records(&killed).len() < 5 && child.try_wait().unwrap().is_none() {
         std::thread::sleep(Duration::from_millis(5));
     }
     child.kill().unwrap();
     child.wait().unwrap();
-    let before = records(&killed);
+    let before = common::records(&killed);
     assert!(
         (5..16).contains(&before.len()),
         "killed midway: {} records",
@@ -190,7 +170,7 @@ fn a_gymnasium_env_with_a_python_expert_runs_and_resumes_after_a_kill_like_a_bui
     let o = run_command(&config, &killed).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(
-        records(&killed),
+        common::records(&killed),
         all,
         "records after the kill and rerun, wall times aside"
     );
@@ -202,7 +182,7 @@ fn an_env_program_that_fails_mid_run_stops_it_with_the_step_and_keeps_the_record
     let Some(python) = python_or_skip("the failing env run") else {
         return;
     };
-    let dir = temp_dir("dies");
+    let dir = common::temp_dir("gym", "dies");
     let config = cartpole_config(&dir, &python);
     // The env serves 300 requests, then crashes with a traceback (a shell loop passes them on
     // one at a time; `head` would hold them in its buffer).
@@ -226,7 +206,7 @@ fn an_env_program_that_fails_mid_run_stops_it_with_the_step_and_keeps_the_record
         "{err}"
     );
     assert!(err.contains("Traceback: the env died"), "quotes its stderr: {err}");
-    let kept = records(&out);
+    let kept = common::records(&out);
     assert!(!kept.is_empty(), "the iterations before the crash are kept");
     std::fs::remove_dir_all(&dir).unwrap();
 }
