@@ -134,10 +134,10 @@ pub struct ExpertBaseline {
 
 impl ExpertBaseline {
     /// Whether it was measured with these task revisions (one written before revisions were
-    /// recorded was measured with revision 1 of each task, as a run folder's config).
+    /// recorded was measured with `FIRST_REVISION` of each task, as a run folder's config).
     pub fn is_of(&self, revisions: &std::collections::BTreeMap<String, u32>) -> bool {
         if self.revisions.is_empty() {
-            revisions.values().all(|&r| r == 1)
+            revisions.values().all(|&r| r == crate::experiment::FIRST_REVISION)
         } else {
             self.revisions == *revisions
         }

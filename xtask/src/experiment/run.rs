@@ -12,7 +12,7 @@ use il_select::{BoxedSelector, SelectorConfig};
 use serde::{Deserialize, Serialize};
 
 use super::ProtocolConfig;
-use super::task::{RunTask, Source};
+use super::task::{FIRST_REVISION, RunTask, Source};
 
 /// One run: an env, its expert, a selector, the loop and the learner. This is what each run
 /// folder's `config.json` holds, fully merged.
@@ -76,8 +76,8 @@ impl RunConfig {
     }
 
     /// The config a run folder's `config.json` text holds, with its task revisions; a file
-    /// written before revisions were recorded holds revision 1 of each task it names (the
-    /// revision every task had then). `None` if the text is no run config.
+    /// written before revisions were recorded holds [`FIRST_REVISION`] of each task it names.
+    /// `None` if the text is no run config.
     pub fn from_written(text: &str) -> Option<RunConfig> {
         let mut written: RunConfig = serde_json::from_str(text).ok()?;
         if written.revisions.is_empty() {
@@ -85,7 +85,7 @@ impl RunConfig {
                 .into_iter()
                 .flatten()
                 .filter_map(|s| match s {
-                    Source::Task(name) => Some((name.clone(), 1)),
+                    Source::Task(name) => Some((name.clone(), FIRST_REVISION)),
                     Source::Program(_) => None,
                 })
                 .collect();

@@ -14,6 +14,10 @@ use serde_json::Value;
 /// How long an external env may take over one reply (its hello included) unless `timeout_s` says.
 pub const ENV_TIMEOUT_S: f64 = 30.0;
 
+/// The revision every registered task had before runs recorded revisions: what a run folder or
+/// an expert baseline written without them was made with.
+pub const FIRST_REVISION: u32 = 1;
+
 /// An env or an expert: a registered task's name, or a program speaking JSON lines.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 #[serde(untagged)]
