@@ -1,6 +1,12 @@
-"""Fetch side by side: scripted experts on Gymnasium-Robotics' Fetch*-v4 (MuJoCo 3) and on qe-dagger's rapier3d ports.
+"""Fetch side by side: probes and scripted experts on Gymnasium-Robotics' Fetch*-v4 (MuJoCo 3) and on qe-dagger's rapier3d ports.
 
-Two experts, each on both envs, `--episodes` seeds each (from seed 0; the two envs draw their
+Probes (`fetch_probes.json`): fixed action sequences from the same start (seed 0's goal, the
+block placed by both sides at the same spot) on both envs, `fetch_probes.py` on MuJoCo and
+`cargo run -p il-envs --example fetch_probes` on ours; the grip, block and finger trajectories
+are compared step by step, per phase (approach: free motion; contact: fingertips on the table
+or the block; transport: the block pushed or carried).
+
+Experts: two experts, each on both envs, `--episodes` seeds each (from seed 0; the two envs draw their
 goals and blocks with their own generators, so these are distributions, not paired episodes):
 - il-envs' `FetchExpert`, written against our ports (`--expert-of` on the MuJoCo side);
 - `bench/fidelity/fetch_expert.py`, written against the MuJoCo tasks.
@@ -12,8 +18,12 @@ docs/FIDELITY.md's Fetch section. Run by `bench/fidelity/run.sh`.
 
 import argparse
 import json
+import math
+import os
 import subprocess
 import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
 
 TASKS = [("fetch-reach", "FetchReach-v4", "reach"), ("fetch-push", "FetchPush-v4", "push"),
          ("fetch-pick-and-place", "FetchPickAndPlace-v4", "pick-and-place")]
@@ -26,11 +36,59 @@ def success(args):
     return json.loads(done.stdout)["success_rate"]
 
 
+def lines(command):
+    done = subprocess.run(command, capture_output=True, text=True)
+    if done.returncode != 0:
+        sys.exit(f"{' '.join(command)} failed: {done.stderr.strip()}")
+    return [json.loads(line) for line in done.stdout.splitlines()]
+
+
+def distance(a, b):
+    return math.dist(a, b)
+
+
+def probes(python):
+    spec = os.path.join(HERE, "fetch_probes.json")
+    with open(spec) as f:
+        spec_of = {p["name"]: p for p in json.load(f)}
+    theirs = lines([python, os.path.join(HERE, "fetch_probes.py"), spec])
+    ours = lines(["cargo", "run", "-q", "-p", "il-envs", "--example", "fetch_probes", "--", spec])
+    print("### Fetch probes: the same actions from the same start on both envs\n")
+    print("Distances between MuJoCo's and our trajectories over the probe's steps (the start "
+          "excluded); finger velocities are as observed (joint velocity times dt), largest over "
+          "the probe and both fingers. The probes are listed in `bench/fidelity/fetch_probes.json`.\n")
+    print("| phase | probe | steps | grip: mean / largest distance (mm) | grip z at the end, MuJoCo / ours (m) "
+          "| block: mean / largest distance (mm) | finger velocity, MuJoCo / ours |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for a, b in zip(theirs, ours):
+        steps = list(zip(a["steps"], b["steps"]))[1:]
+        grip = [distance(s["grip"], t["grip"]) * 1000 for s, t in steps]
+        # Without a placement each side draws its own block: nothing to compare.
+        placed = spec_of[a["name"]]["block"] is not None
+        block = [distance(s["block"], t["block"]) * 1000 for s, t in steps] if placed else None
+        finger_theirs = max(abs(v) for s, _ in steps for v in s["finger_qd"])
+        finger_ours = max(abs(v) for _, t in steps for v in t["finger_qd"])
+        block_cell = f"{sum(block) / len(block):.1f} / {max(block):.1f}" if block else "–"
+        print(f"| {spec_of[a['name']]['phase']} | {a['name']} | {len(steps)} | {sum(grip) / len(grip):.1f} / {max(grip):.1f} | "
+              f"{steps[-1][0]['grip'][2]:.4f} / {steps[-1][1]['grip'][2]:.4f} | {block_cell} | "
+              f"{finger_theirs:.4f} / {finger_ours:.4f} |")
+    print()
+    fit = subprocess.run([python, os.path.join(HERE, "table_fit.py"), "/dev/stdin"], input="\n".join(
+        json.dumps(p) for p in theirs), capture_output=True, text=True)
+    if fit.returncode != 0:
+        sys.exit(f"table_fit.py failed: {fit.stderr.strip()}")
+    constants = json.loads(fit.stdout[:fit.stdout.index("}\n}") + 3])
+    print(f"`bench/fidelity/table_fit.py` on these MuJoCo probes fits the table contact of our gripper servo "
+          f"(constants `SURFACE_*` of `crates/il-envs/src/fetch/constants.rs`): stiffness {constants['stiffness']} 1/s², "
+          f"damping {constants['damping']} 1/s, friction {constants['friction']}.\n")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=200)
     parser.add_argument("--python", required=True, help="the python of the venv with gymnasium-robotics")
     args = parser.parse_args()
+    probes(args.python)
     n = ["--episodes", str(args.episodes)]
     rows = []
     for ours, theirs, name in TASKS:

@@ -74,20 +74,31 @@ landings of the discrete heuristic.
 
 ## Fetch
 
-No replay here: the MuJoCo tasks and ours draw their goals and blocks with their own
-generators, so the comparison is of distributions. Each of two scripted experts runs on both
-envs: ours (`FetchExpert`, written against our ports) and `bench/fidelity/fetch_expert.py`
+Two comparisons. **Probes**: fixed action sequences from the same start (the block placed at the
+same spot on both sides), compared step by step; they are what the table contact of our gripper
+was fitted to. **Experts**: the MuJoCo tasks and ours draw their goals and blocks with their own
+generators, so the episodes are compared as distributions: each of two scripted experts runs on
+both envs, ours (`FetchExpert`, written against our ports) and `bench/fidelity/fetch_expert.py`
 (written against the MuJoCo tasks, independently of ours). An env that behaves like the
 original gives each expert the same success on both.
 
 FOOTER
   cat "$fetch"
   cat <<'FOOTER'
-Known differences of our Fetch ports that these successes do not show (measured in earlier work,
-not changed yet; issue 14): our table stop is rigid and frictionless at a pressed-in height (on
-MuJoCo the fingertips drag on the table), the Push working height is 6 mm low, the finger
-velocities in the observation are always 0 (a learner sees them), and only the fingers collide
-with the block.
+What our Fetch ports do to match MuJoCo (see `crates/il-envs/README.md` and
+`crates/il-envs/src/fetch/`): the fingertips' contact with the table is part of the gripper servo
+(stiffness, damping and an effective friction fitted to the probes above, from MuJoCo's 1 mm
+contact margin), so the gripper rests at the original's height, presses in as far, and is braked
+when sliding pressed down; the fingers are servoed to 0 in Reach and Push as in the original,
+their positions reset after every step and their velocities kept, so the observation shows the
+small finger velocities MuJoCo shows; the gripper link (palm) collides with the block as a box.
+
+Remaining (see the probes): our fingertips do not drag on the table (MuJoCo's trailing finger
+opens a little when pushing sideways: finger velocity 0.007 against our 0.0002), a light press
+while sliding sinks ours about 1.5 mm into the table where MuJoCo's stays at rest height and
+travels a little farther, and pressing a closed gripper down onto the block pushes the block
+into the table on both engines (4.5 cm on MuJoCo, 5.0 cm on ours, both soft contacts under the
+arm's force) but MuJoCo then squeezes it out sideways (2 cm in 5 steps) where ours stays.
 FOOTER
 } > "$root/docs/FIDELITY.md"
 echo "wrote docs/FIDELITY.md"

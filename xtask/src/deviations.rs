@@ -61,7 +61,9 @@ fn substitutes(env: &str) -> Vec<Deviation> {
                 "environment",
                 "Gymnasium-Robotics Fetch on MuJoCo",
                 "a Fetch port on rapier3d (il-envs)",
-                "no MuJoCo; contact with the table and block differs (see il-envs' README)",
+                "no MuJoCo; the gripper follows a servo and a table contact fitted to the original's \
+                 response; docs/FIDELITY.md compares both engines on fixed action probes and with \
+                 scripted experts over 1000 seeds (each within 3 points of itself on the other engine)",
             ),
             d(
                 "expert",

@@ -91,9 +91,9 @@ fn golden_expert_hashes() {
         ("point-mass-continuous", 1, 0x531f_7caa_2076_8cee),
         ("lunar-lander", 2, 0x9239_5fb0_fbe0_37f0),
         ("lunar-lander-continuous", 2, 0xee1c_92b9_77e2_7df6),
-        ("fetch-reach", 1, 0xa3f8_b52b_edb6_c147),
-        ("fetch-push", 1, 0x8816_304d_e775_786a),
-        ("fetch-pick-and-place", 1, 0x26d4_d518_35ed_3704),
+        ("fetch-reach", 2, 0xd8dd_296f_e6c1_3983),
+        ("fetch-push", 2, 0x9901_5a45_7648_413b),
+        ("fetch-pick-and-place", 2, 0x3c1c_a574_d5d2_d30e),
         ("invaders", 1, 0xfb92_dcc1_d920_0774),
         ("invaders-state", 1, 0x7055_ee49_f484_9f3e),
     ];

@@ -136,7 +136,7 @@ static TASKS: [Task; 9] = [
     },
     Task {
         name: "fetch-reach",
-        revision: 1,
+        revision: 2,
         summary: "Gymnasium-Robotics' FetchReach-v4 on rapier3d, 4 continuous actions",
         expert_summary: "scripted: proportional control of the gripper towards the goal",
         feature: Some("fetch"),
@@ -148,7 +148,7 @@ static TASKS: [Task; 9] = [
     },
     Task {
         name: "fetch-push",
-        revision: 1,
+        revision: 2,
         summary: "Gymnasium-Robotics' FetchPush-v4 on rapier3d, 4 continuous actions",
         expert_summary: "scripted: behind the block on the goal line, lower, push",
         feature: Some("fetch"),
@@ -160,7 +160,7 @@ static TASKS: [Task; 9] = [
     },
     Task {
         name: "fetch-pick-and-place",
-        revision: 1,
+        revision: 2,
         summary: "Gymnasium-Robotics' FetchPickAndPlace-v4 on rapier3d, 4 continuous actions",
         expert_summary: "scripted: open above the block, descend, close, lift and carry",
         feature: Some("fetch"),

@@ -61,6 +61,13 @@ pub(crate) const FINGER_CENTRE_ABOVE_GRIP: f64 = 0.02;
 pub(crate) const FINGER_RANGE: [f64; 2] = [0.0, 0.05];
 /// Finger body mass plus the joint's armature, kg (spec: mass 4, armature 100).
 pub(crate) const FINGER_MASS: f64 = 104.0;
+/// Finger body mass alone, kg (spec): what the gripper's acceleration pulls on along the joint.
+pub(crate) const FINGER_BODY_MASS: f64 = 4.0;
+/// Centre of the gripper link's collision mesh's bounding box relative to the grip site, with
+/// the gripper pointing down, metres (spec: measured on the MuJoCo model).
+pub(crate) const PALM_CENTRE: [f64; 3] = [-0.00103, 0.00035, 0.11300];
+/// Half-extents of that bounding box, metres (spec: its lowest point is 0.052 above the site).
+pub(crate) const PALM_HALF: [f64; 3] = [0.0401, 0.0632, 0.0611];
 /// Finger position servo gain, N/m (spec: `kp = 30000`).
 pub(crate) const FINGER_KP: f64 = 30000.0;
 /// Finger joint damping, N s/m (spec: 1000).
@@ -75,6 +82,16 @@ pub(crate) const GRIPPER_DAMPING: f64 = 119.0;
 /// Constant acceleration of the gripper from gravity acting on the soft weld, m/s² (fit: gives the
 /// measured 50-step zero-action drift of (+0.0008, 0, -0.007) m).
 pub(crate) const GRIPPER_SAG: [f64; 3] = [0.0705, 0.0, -0.6165];
-/// Lowest grip-site height over the table, metres: where the original's Push setup leaves the
-/// gripper after driving it into the table (spec: Push `initial_gripper_xpos` z).
-pub(crate) const GRIP_TABLE_STOP: f64 = 0.413617;
+/// How far the fingertips reach below the grip site, metres (spec: the finger boxes' centre
+/// 0.02 above the site, half height 0.0385).
+pub(crate) const FINGERTIP_BELOW_GRIP: f64 = FINGER_HALF[2] - FINGER_CENTRE_ABOVE_GRIP;
+/// Distance at which MuJoCo's contacts start acting, metres (spec: the gripper geoms' `margin`).
+pub(crate) const CONTACT_MARGIN: f64 = 0.001;
+/// Stiffness of the fingertips' contact with the table (and floor), 1/s², as an acceleration of
+/// the grip site per metre inside the contact margin (fit: `bench/fidelity/table_fit.py`).
+pub(crate) const SURFACE_STIFFNESS: f64 = 33000.0;
+/// Damping of that contact, 1/s (fit, same script).
+pub(crate) const SURFACE_DAMPING: f64 = 160.0;
+/// Effective sliding friction of the fingertips on the table (fit, same script; MuJoCo's
+/// coefficient is 1, its soft pyramidal-cone contact brakes less).
+pub(crate) const SURFACE_FRICTION: f64 = 0.665;

@@ -183,9 +183,9 @@ mod tests {
         if slow() { 0..500 } else { 0..30 }
     }
 
-    /// Asserts the expert's successes on [`seeds`] against what was measured (2026-12-15: Reach
-    /// and PickAndPlace 500 of seeds 0..500, Push 497, failing seeds 248, 382 and 490; all 30 of
-    /// seeds 0..30). Over 500 seeds, 4 more failures than measured are allowed, which still
+    /// Asserts the expert's successes on [`seeds`] against what was measured (2026-12-16, task
+    /// revision 2: Reach and PickAndPlace 500 of seeds 0..500, Push 498, failing seeds 242 and
+    /// 452; all 30 of seeds 0..30). Over 500 seeds, 4 more failures than measured are allowed, which still
     /// fails the solver setting the README rejects (Push at 96.6%, 17 failures); the 30 fast
     /// seeds allow one failure, a smoke test that cannot tell 99% from 96.6%.
     fn assert_successes(task: FetchTask, failures_in_500: usize) {
@@ -204,7 +204,7 @@ mod tests {
 
     #[test]
     fn the_push_expert_succeeds() {
-        assert_successes(FetchTask::Push, 3);
+        assert_successes(FetchTask::Push, 2);
     }
 
     #[test]

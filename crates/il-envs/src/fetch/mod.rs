@@ -235,6 +235,49 @@ impl FetchEnv {
         bits
     }
 
+    /// Resets as [`Env::reset`] does with `seed` (the same goal), but with the block resting at
+    /// `block_xy` instead of where the seed puts it: a chosen start, for probes and for comparing
+    /// with the original from the same state. An error names the value if the task has no block,
+    /// or if the block would not lie wholly on the table.
+    pub fn reset_with_block(&mut self, seed: u64, block_xy: [f64; 2]) -> Result<Reset, EnvError> {
+        if !self.task.has_object() {
+            return Err(EnvError::Other(format!(
+                "reset_with_block: {} has no block to place",
+                self.task.name()
+            )));
+        }
+        for (k, axis) in ["x", "y"].iter().enumerate() {
+            let (centre, half) = (
+                constants::TABLE_CENTRE[k],
+                constants::TABLE_HALF[k] - constants::BLOCK_HALF,
+            );
+            if !(block_xy[k] - centre).abs().le(&half) {
+                return Err(EnvError::Other(format!(
+                    "reset_with_block: block {axis} = {} is not on the table ({} to {})",
+                    block_xy[k],
+                    centre - half,
+                    centre + half
+                )));
+            }
+        }
+        let mut rng = SeededRng::seed_from_u64(seed);
+        let grip = self.task.initial_gripper_pos();
+        let mut episode = goals::sample(&mut rng, grip, true, self.task.target_in_the_air());
+        episode.block_xy = Some(block_xy);
+        Ok(self.start(episode))
+    }
+
+    fn start(&mut self, episode: goals::Episode) -> Reset {
+        let grip = self.task.initial_gripper_pos();
+        self.scene = Scene::new(grip, episode.block_xy, !self.task.block_gripper());
+        self.gripper = GripperServo::at_rest(grip);
+        self.goal = episode.goal;
+        self.t = 0;
+        self.held = 0;
+        self.running = true;
+        Reset::new(self.input())
+    }
+
     fn input(&self) -> Observation {
         let mut v: Vec<f32> = self.observation().into_iter().map(|x| x as f32).collect();
         v.extend(self.goal.map(|x| x as f32));
@@ -293,13 +336,7 @@ impl Env for FetchEnv {
         let mut rng = SeededRng::seed_from_u64(seed);
         let grip = self.task.initial_gripper_pos();
         let episode = goals::sample(&mut rng, grip, self.task.has_object(), self.task.target_in_the_air());
-        self.scene = Scene::new(grip, episode.block_xy, !self.task.block_gripper());
-        self.gripper = GripperServo::at_rest(grip);
-        self.goal = episode.goal;
-        self.t = 0;
-        self.held = 0;
-        self.running = true;
-        Ok(Reset::new(self.input()))
+        Ok(self.start(episode))
     }
 
     fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
@@ -318,6 +355,9 @@ impl Env for FetchEnv {
             let now = self.gripper.pos;
             self.gripper.substep(target, q[0] + q[1]);
             self.scene.substep(now, self.gripper.pos);
+        }
+        if self.task.block_gripper() {
+            self.scene.close_fingers();
         }
         self.t += 1;
         let success = self.is_success();

@@ -2,19 +2,22 @@
 //!
 //! World frame as in the original: z up, metres. The floor and table are fixed cuboids, the
 //! block a dynamic 2 kg cube. The gripper is a kinematic body placed every substep where the
-//! [`GripperServo`](super::gripper::GripperServo) puts the grip site. With a blocked gripper
-//! (Reach, Push) the closed fingers are two boxes fixed to it; in PickAndPlace each finger is a
-//! dynamic body moved along its joint axis by a position servo (kp 30000, damping 1000, mass
-//! 4 + armature 100, range `[0, 0.05]`), which is what the original's position actuators are.
-//! Fingers touch only the block (the original excludes the finger pair, and the table contact
-//! is the servo's stop), so the block is the only thing the solver pushes against them.
+//! [`GripperServo`](super::gripper::GripperServo) puts the grip site; it carries the gripper
+//! link's collision box (the palm, the bounding box of the original's mesh). Each finger is a
+//! dynamic body moving along its slide joint (damping 1000, mass 4 + armature 100, range
+//! `[0, 0.05]`); in PickAndPlace a position servo (kp 30000) drives it, which is what the
+//! original's position actuators are. A blocked gripper (Reach, Push) has no actuators in the
+//! original, only the damped joints, whose positions it resets to 0 after every step: the
+//! fingers still give a little when the gripper accelerates or pushes. Fingers and palm touch only the block (the
+//! original excludes the finger pair, and the table contact is the servo's), so the block is
+//! the only thing the solver pushes against them.
 
 use rapier3d::prelude::*;
 
 use super::constants::{
-    BLOCK_HALF, BLOCK_INERTIA, BLOCK_JOINT_DAMPING, BLOCK_MASS, FINGER_BODY_Y, FINGER_CENTRE_ABOVE_GRIP,
-    FINGER_DAMPING, FINGER_GEOM_INSET, FINGER_HALF, FINGER_KP, FINGER_MASS, FINGER_RANGE, FRICTION, GRAVITY, SUBSTEP,
-    TABLE_CENTRE, TABLE_HALF, TABLE_TOP,
+    BLOCK_HALF, BLOCK_INERTIA, BLOCK_JOINT_DAMPING, BLOCK_MASS, FINGER_BODY_MASS, FINGER_BODY_Y,
+    FINGER_CENTRE_ABOVE_GRIP, FINGER_DAMPING, FINGER_GEOM_INSET, FINGER_HALF, FINGER_KP, FINGER_MASS, FINGER_RANGE,
+    FRICTION, GRAVITY, PALM_CENTRE, PALM_HALF, SUBSTEP, TABLE_CENTRE, TABLE_HALF, TABLE_TOP,
 };
 
 const STATIC_GROUP: Group = Group::GROUP_1;
@@ -38,10 +41,12 @@ fn groups(member: Group, filter: Group) -> InteractionGroups {
     InteractionGroups::new(member, filter, InteractionTestMode::And)
 }
 
-/// A finger on a prismatic servo (PickAndPlace only).
+/// A finger on its slide joint, servoed or not.
 #[derive(Clone, Copy, Debug)]
 struct ServoFinger {
     body: RigidBodyHandle,
+    /// The servo's gain, N/m: the original's kp, or 0 where the gripper has no actuators.
+    kp: f64,
     /// The servo's target joint position.
     target: f64,
     /// +1 for the right finger (opens towards +y), -1 for the left one.
@@ -66,14 +71,14 @@ pub(crate) struct Scene {
     world: PhysicsWorld,
     gripper: RigidBodyHandle,
     block: Option<RigidBodyHandle>,
-    fingers: Option<[ServoFinger; 2]>,
+    fingers: [ServoFinger; 2],
     /// The gripper's velocity over the last substep.
     grip_vel: [f64; 3],
 }
 
 impl Scene {
     /// Builds the scene with the grip site at `grip`, the block (if any) resting with its centre
-    /// at `block_xy`, and servo fingers if `servo_fingers` (closed at the start).
+    /// at `block_xy`, the fingers closed and servoed if `servo_fingers`.
     pub(crate) fn new(grip: [f64; 3], block_xy: Option<[f64; 2]>, servo_fingers: bool) -> Self {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -GRAVITY as f32);
@@ -122,35 +127,33 @@ impl Scene {
                 .collision_groups(finger_groups)
         };
         let gripper = world.insert_body(RigidBodyBuilder::kinematic_position_based().translation(v3(grip)));
-        let fingers = if servo_fingers {
-            Some([1.0, -1.0].map(|side: f64| {
-                let anchor = [0.0, side * FINGER_BODY_Y, FINGER_CENTRE_ABOVE_GRIP];
-                let (body, _) = world.insert(
-                    RigidBodyBuilder::dynamic()
-                        .translation(v3([grip[0], grip[1] + anchor[1], grip[2] + anchor[2]]))
-                        .gravity_scale(0.0)
-                        .lock_rotations()
-                        .can_sleep(false),
-                    finger_box()
-                        .translation(v3([0.0, -side * FINGER_GEOM_INSET, 0.0]))
-                        .mass(FINGER_MASS as f32),
-                );
-                ServoFinger {
-                    body,
-                    target: 0.0,
-                    side,
-                }
-            }))
-        } else {
-            for side in [1.0, -1.0] {
-                let y = side * (FINGER_BODY_Y - FINGER_GEOM_INSET);
-                world.insert_collider(
-                    finger_box().translation(v3([0.0, y, FINGER_CENTRE_ABOVE_GRIP])),
-                    Some(gripper),
-                );
+        world.insert_collider(
+            ColliderBuilder::cuboid(PALM_HALF[0] as f32, PALM_HALF[1] as f32, PALM_HALF[2] as f32)
+                .translation(v3(PALM_CENTRE))
+                .friction(FRICTION as f32)
+                .friction_combine_rule(CoefficientCombineRule::Max)
+                .collision_groups(finger_groups),
+            Some(gripper),
+        );
+        let fingers = [1.0, -1.0].map(|side: f64| {
+            let anchor = [0.0, side * FINGER_BODY_Y, FINGER_CENTRE_ABOVE_GRIP];
+            let (body, _) = world.insert(
+                RigidBodyBuilder::dynamic()
+                    .translation(v3([grip[0], grip[1] + anchor[1], grip[2] + anchor[2]]))
+                    .gravity_scale(0.0)
+                    .lock_rotations()
+                    .can_sleep(false),
+                finger_box()
+                    .translation(v3([0.0, -side * FINGER_GEOM_INSET, 0.0]))
+                    .mass(FINGER_MASS as f32),
+            );
+            ServoFinger {
+                body,
+                kp: if servo_fingers { FINGER_KP } else { 0.0 },
+                target: 0.0,
+                side,
             }
-            None
-        };
+        });
         Scene {
             world,
             gripper,
@@ -160,12 +163,10 @@ impl Scene {
         }
     }
 
-    /// Sets the finger servos' targets `[right, left]` (no effect with a blocked gripper).
+    /// Sets the finger servos' targets `[right, left]`.
     pub(crate) fn set_finger_targets(&mut self, targets: [f64; 2]) {
-        if let Some(fingers) = &mut self.fingers {
-            for (finger, target) in fingers.iter_mut().zip(targets) {
-                finger.target = target;
-            }
+        for (finger, target) in self.fingers.iter_mut().zip(targets) {
+            finger.target = target;
         }
     }
 
@@ -178,31 +179,44 @@ impl Scene {
     /// direction, so a 104 kg finger on a rapier joint would lag the accelerating gripper by
     /// up to 2 cm (and rapier's joint solver took about 40% of the step time). Each substep
     /// sets each finger where the gripper and its joint position put it, with the gripper's
-    /// velocity plus the joint velocity after the servo force `kp (target - q) - kd q'` and the
+    /// velocity plus the joint velocity after the servo and joint force `kp (target - q) - kd q'`, the pull
+    /// of the gripper's acceleration on the 4 kg finger body (`-4 a`, along the joint) and the
     /// joint limits; the solver then resolves the finger's contact with the block as a 104 kg body.
     pub(crate) fn substep(&mut self, now: [f64; 3], next: [f64; 3]) {
         let vel = [0, 1, 2].map(|k| (next[k] - now[k]) / SUBSTEP);
-        if let Some(fingers) = self.fingers {
-            for f in fingers {
-                let rb = &mut self.world.bodies[f.body];
-                let mut q = f.side * (f64::from(rb.translation().y) - now[1]) - FINGER_BODY_Y;
-                let mut qd = f.side * (f64::from(rb.linvel().y) - self.grip_vel[1]);
-                if q < FINGER_RANGE[0] {
-                    q = FINGER_RANGE[0];
-                    qd = qd.max(0.0);
-                } else if q > FINGER_RANGE[1] {
-                    q = FINGER_RANGE[1];
-                    qd = qd.min(0.0);
-                }
-                qd += (FINGER_KP * (f.target - q) - FINGER_DAMPING * qd) / FINGER_MASS * SUBSTEP;
-                let y = f.side * (FINGER_BODY_Y + q);
-                rb.set_translation(v3([now[0], now[1] + y, now[2] + FINGER_CENTRE_ABOVE_GRIP]), true);
-                rb.set_linvel(v3([vel[0], vel[1] + f.side * qd, vel[2]]), true);
+        let grip_acc_y = (vel[1] - self.grip_vel[1]) / SUBSTEP;
+        for f in self.fingers {
+            let rb = &mut self.world.bodies[f.body];
+            let mut q = f.side * (f64::from(rb.translation().y) - now[1]) - FINGER_BODY_Y;
+            let mut qd = f.side * (f64::from(rb.linvel().y) - self.grip_vel[1]);
+            let force = f.kp * (f.target - q) - FINGER_DAMPING * qd - FINGER_BODY_MASS * f.side * grip_acc_y;
+            qd += force / FINGER_MASS * SUBSTEP;
+            // The joint limits stop the finger inelastically.
+            if q <= FINGER_RANGE[0] {
+                q = FINGER_RANGE[0];
+                qd = qd.max(0.0);
+            } else if q >= FINGER_RANGE[1] {
+                q = FINGER_RANGE[1];
+                qd = qd.min(0.0);
             }
+            let y = f.side * (FINGER_BODY_Y + q);
+            rb.set_translation(v3([now[0], now[1] + y, now[2] + FINGER_CENTRE_ABOVE_GRIP]), true);
+            rb.set_linvel(v3([vel[0], vel[1] + f.side * qd, vel[2]]), true);
         }
         self.grip_vel = vel;
         self.world.bodies[self.gripper].set_next_kinematic_translation(v3(next));
         self.world.step();
+    }
+
+    /// Puts both fingers back at `q = 0`, keeping their velocities, as the original's blocked
+    /// gripper does after every step (its observed finger positions are 0, its velocities not).
+    pub(crate) fn close_fingers(&mut self) {
+        let g = self.world.bodies[self.gripper].translation();
+        for f in self.fingers {
+            let y = f.side * FINGER_BODY_Y;
+            let rb = &mut self.world.bodies[f.body];
+            rb.set_translation(g + v3([0.0, y, FINGER_CENTRE_ABOVE_GRIP]), true);
+        }
     }
 
     /// The block's state, if the task has one.
@@ -221,17 +235,13 @@ impl Scene {
         })
     }
 
-    /// Finger joint positions and velocities `([q_r, q_l], [qd_r, qd_l])` relative to the
-    /// gripper; zero with a blocked gripper.
+    /// Finger joint positions and velocities `([q_r, q_l], [qd_r, qd_l])` relative to the gripper.
     pub(crate) fn fingers(&self) -> ([f64; 2], [f64; 2]) {
-        let Some(fingers) = self.fingers else {
-            return ([0.0; 2], [0.0; 2]);
-        };
         let g = &self.world.bodies[self.gripper];
         let (gy, gvy) = (f64::from(g.translation().y), self.grip_vel[1]);
         let mut q = [0.0; 2];
         let mut qd = [0.0; 2];
-        for (i, f) in fingers.iter().enumerate() {
+        for (i, f) in self.fingers.iter().enumerate() {
             let rb = &self.world.bodies[f.body];
             q[i] = f.side * (f64::from(rb.translation().y) - gy) - FINGER_BODY_Y;
             qd[i] = f.side * (f64::from(rb.linvel().y) - gvy);

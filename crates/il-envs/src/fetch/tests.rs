@@ -76,15 +76,92 @@ fn zero_action_sags_a_few_millimetres_over_an_episode() {
     assert!(drift[0].abs() < 0.002 && drift[1].abs() < 1e-9, "xy drift {drift:?}");
 }
 
+/// Grip-site heights after each of `steps` repeats of `a` from the Push start (fingertips
+/// pressed into the table by the original's setup), with the x travel of each step.
+fn on_the_table(a: [f32; 4], steps: usize) -> Vec<(f64, f64)> {
+    let mut env = FetchEnv::push();
+    env.reset(0).unwrap();
+    (0..steps)
+        .map(|_| {
+            let x = env.grip_pos()[0];
+            step(&mut env, a);
+            (env.grip_pos()[2], env.grip_pos()[0] - x)
+        })
+        .collect()
+}
+
 #[test]
-fn the_gripper_is_stopped_by_the_table() {
+fn the_fingertips_rest_on_the_table_and_press_into_it_as_in_the_original() {
+    // The original (bench/fidelity/fetch_probes.py): from the Push start at z = 0.4136 the grip
+    // site rises to 0.4195 within 3 to 4 steps of a = 0, and settles at 0.4153 when pressed down.
+    let rest = on_the_table([0.0; 4], 8);
+    assert!(rest[0].0 > 0.415, "no rise in the first step: {rest:?}");
+    assert!(rest[3..].iter().all(|(z, _)| (z - 0.4195).abs() < 5e-4), "{rest:?}");
+    let pressed = on_the_table([0.0, 0.0, -1.0, 0.0], 8);
+    assert!(
+        pressed[2..].iter().all(|(z, _)| (z - 0.4153).abs() < 5e-4),
+        "{pressed:?}"
+    );
+    // Off the Push start too: Reach's gripper driven down stops on the table the same way.
     let mut env = FetchEnv::reach();
     env.reset(3).unwrap();
     for _ in 0..10 {
         step(&mut env, [0.0, 0.0, -1.0, 0.0]);
     }
     let z = env.grip_pos()[2];
-    assert!((z - constants::GRIP_TABLE_STOP).abs() < 1e-9, "grip z {z}");
+    assert!((z - 0.4153).abs() < 5e-4, "grip z {z}");
+}
+
+#[test]
+fn the_table_brakes_a_gripper_sliding_on_it_as_the_originals_fingertips_do() {
+    // The original's travel per step, from the Push start: 0.031-0.033 m sliding without
+    // pressing, 0.012 pressing down fully, 0.020-0.023 pressing with -0.3. Our fitted contact
+    // gives 0.032, 0.0106 and 0.025 (bench/fidelity/table_fit.py); the bounds take both.
+    for (a, lo, hi) in [(0.0, 0.029, 0.034), (-1.0, 0.0095, 0.0135), (-0.3, 0.019, 0.027)] {
+        let travel = on_the_table([1.0, 0.0, a, 0.0], 6);
+        assert!(
+            travel[2..].iter().all(|(_, dx)| (lo..hi).contains(dx)),
+            "dz = {a}: {travel:?}"
+        );
+    }
+}
+
+#[test]
+fn blocked_fingers_read_closed_but_give_when_the_gripper_accelerates() {
+    // The original's blocked gripper has damped finger joints without actuators, and resets
+    // their positions to 0 after every step, not their velocities: a full move shows observed finger
+    // velocities (times dt) of 2e-4 to 2e-3 (bench/fidelity/fetch_probes.py).
+    let mut env = FetchEnv::reach();
+    env.reset(0).unwrap();
+    let mut largest: f64 = 0.0;
+    for a in [1.0, 1.0, 1.0, 1.0, -1.0, -1.0] {
+        step(&mut env, [0.0, a, 0.0, 0.0]);
+        let obs = env.observation();
+        // Closed to the f32 rounding of rapier's positions.
+        assert!(
+            obs[3..5].iter().all(|q| q.abs() < 1e-6),
+            "finger positions {:?}",
+            &obs[3..5]
+        );
+        largest = largest.max(obs[8].abs()).max(obs[9].abs());
+    }
+    assert!((2e-4..3e-3).contains(&largest), "largest finger velocity {largest}");
+}
+
+#[test]
+fn the_palm_collides_with_the_block() {
+    // A block between wide-open fingers, 1 cm into the gripper link's box: pushed out.
+    let block_xy = [1.3, 0.75];
+    let palm_bottom = constants::PALM_CENTRE[2] - constants::PALM_HALF[2];
+    let top = constants::TABLE_TOP + 2.0 * constants::BLOCK_HALF;
+    let grip = [block_xy[0], block_xy[1], top - palm_bottom - 0.01];
+    let mut scene = Scene::new(grip, Some(block_xy), true);
+    scene.set_finger_targets([0.05; 2]);
+    for _ in 0..200 {
+        scene.substep(grip, grip);
+    }
+    let z = scene.block().unwrap().pos[2];
+    assert!(z < BLOCK_REST_Z - 0.005, "the block stayed at {z} under the palm");
 }
 
 #[test]
@@ -393,9 +470,9 @@ fn reruns_are_bit_identical() {
 #[test]
 fn golden_hashes() {
     let golden = [
-        (FetchTask::Reach, 0xc871_3e8c_1c54_5ceau64),
-        (FetchTask::Push, 0x8ba0_f8ba_532b_8398),
-        (FetchTask::PickAndPlace, 0x8c21_a64c_9186_6484),
+        (FetchTask::Reach, 0xf9f7_c16c_07ba_c739u64),
+        (FetchTask::Push, 0x5981_7049_55b1_12e0),
+        (FetchTask::PickAndPlace, 0x54e4_5e93_fc9b_8296),
     ];
     let got: Vec<(FetchTask, u64)> = golden.iter().map(|&(task, _)| (task, run_hash(task, 12345))).collect();
     assert!(
