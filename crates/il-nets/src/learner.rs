@@ -50,7 +50,7 @@ pub struct NetLearner {
     pub(crate) seed: u64,
     /// The autodiff device the net trains on.
     pub(crate) device: Device,
-    valid_device: Device,
+    pub(crate) valid_device: Device,
     /// The net on the autodiff device, trained in place.
     pub(crate) model: Net,
     /// A copy of `model` without autodiff, for predictions; refreshed after every update.
@@ -222,8 +222,10 @@ impl NetLearner {
         self.gather(states.iter().map(|o| (*o).clone()).enumerate())
     }
 
-    /// The dropout sites of one pass over `rows` rows, drawn from `rng`.
-    fn sample_noise(&self, rows: usize, rng: &mut SeededRng, device: &Device) -> Noise {
+    /// The dropout sites of one pass over `rows` rows, drawn from `rng`. For training the
+    /// concrete sites are the logistic noise (the rates' gradients flow through the masks); for
+    /// predictions (`train` false) they are the masks themselves, computed here in one pass.
+    pub(crate) fn sample_noise(&self, rows: usize, rng: &mut SeededRng, device: &Device, train: bool) -> Noise {
         let dense: Vec<usize> = self.model.dense().map(|d| d.input_dim()).collect();
         let n = self.model.trunk.len();
         match self.config().dropout {
@@ -252,18 +254,38 @@ impl NetLearner {
                 }
             }
             DropoutConfig::Concrete { temperature, .. } => {
-                let sites = dense
-                    .iter()
-                    .map(|&w| {
-                        let v: Vec<f32> = (0..rows * w)
-                            .map(|_| {
-                                let u = rng.random::<f32>().clamp(1e-7, 1.0 - 1e-7);
-                                u.ln() - (1.0 - u).ln()
-                            })
-                            .collect();
-                        Some(Site::Concrete(tensor2(v, rows, w, device)))
-                    })
-                    .collect();
+                // `logit(u)` of a uniform `u`: a standard logistic draw.
+                let mut logistic = |count: usize| -> Vec<f32> {
+                    (0..count)
+                        .map(|_| {
+                            let u = rng.random::<f32>().clamp(1e-7, 1.0 - 1e-7);
+                            (u / (1.0 - u)).ln()
+                        })
+                        .collect()
+                };
+                let sites = if train {
+                    dense
+                        .iter()
+                        .map(|&w| Some(Site::Concrete(tensor2(logistic(rows * w), rows, w, device))))
+                        .collect()
+                } else {
+                    // The relaxed keep mask `sigmoid(-(logit p + z) / t) / (1 - p)` of each layer.
+                    self.valid
+                        .dense()
+                        .zip(&dense)
+                        .map(|(layer, &w)| {
+                            let p = layer
+                                .rate()
+                                .expect("every dense layer has a rate with concrete dropout");
+                            let (a, keep) = ((p / (1.0 - p)).ln(), 1.0 / (1.0 - p));
+                            let m = logistic(rows * w)
+                                .into_iter()
+                                .map(|z| keep / (1.0 + ((a + z) / temperature).exp()))
+                                .collect();
+                            Some(Site::Mask(tensor2(m, rows, w, device)))
+                        })
+                        .collect()
+                };
                 Noise { sites, temperature }
             }
         }
@@ -369,7 +391,7 @@ impl NetLearner {
                 }
                 let x = tensor2(xb, rows, d, &self.device);
                 let y = tensor2(yb, rows, dims, &self.device);
-                let noise = self.sample_noise(rows, rng, &self.device);
+                let noise = self.sample_noise(rows, rng, &self.device, true);
                 let loss = self.loss(&model, x, y, &noise, n);
                 let detached = loss.clone().detach();
                 epoch_loss = Some(match epoch_loss {
@@ -449,7 +471,7 @@ impl NetLearner {
                 .unsqueeze_dim::<3>(1)
                 .repeat_dim(1, passes)
                 .reshape([rows * passes, f]);
-            let noise = self.sample_noise(rows * passes, rng, &self.valid_device);
+            let noise = self.sample_noise(rows * passes, rng, &self.valid_device, false);
             let out = self.valid.forward_dense(stacked, &noise, self.params.log_var_floor());
             let v = match &self.max_action {
                 None => to_vec(softmax(out.out, 1)),

@@ -220,22 +220,30 @@ fn l2_counts_the_log_variance_head_too() {
     );
 }
 
-#[test]
-fn concrete_regulariser_sums_every_dense_layer_and_is_added_once_per_action_dim() {
-    let (length_scale, n_total) = (0.5f32, 10usize);
+/// The heteroscedastic Gaussian learner with concrete dropout (temperature 0.1) and a different
+/// rate per layer: trunk 0.1 (as initialised), head 0.2, log-variance head 0.3.
+fn concrete_with_three_rates(length_scale: f32) -> NetLearner {
     let dropout = DropoutConfig::Concrete {
         init_rate: 0.1,
         temperature: 0.1,
         length_scale,
     };
-    let plain = gaussian(GaussianLoss::Heteroscedastic, DropoutConfig::None, 0.0);
     let mut learner = gaussian(GaussianLoss::Heteroscedastic, dropout, 0.0);
-    // A different rate per layer: trunk 0.1 (as initialised), head 0.2, log-variance head 0.3.
     let logit = |p: f32| (p / (1.0 - p)).ln();
     learner.model.head.p_logit = Some(param(&[logit(0.2)], [1, 1], &learner));
     let mut log_var = learner.model.log_var.clone().unwrap();
     log_var.p_logit = Some(param(&[logit(0.3)], [1, 1], &learner));
     learner.model.log_var = Some(log_var);
+    // The copy predictions use.
+    learner.set_model(learner.model.clone());
+    learner
+}
+
+#[test]
+fn concrete_regulariser_sums_every_dense_layer_and_is_added_once_per_action_dim() {
+    let (length_scale, n_total) = (0.5f32, 10usize);
+    let plain = gaussian(GaussianLoss::Heteroscedastic, DropoutConfig::None, 0.0);
+    let learner = concrete_with_three_rates(length_scale);
 
     // Gal, Hron & Kendall (2017): per layer, (l^2 / N) sum W^2 / (1 - p)
     // + (2 / N) K (p ln p + (1 - p) ln(1 - p)), K the layer's input width.
@@ -365,4 +373,33 @@ fn categorical_logits_start_standard_normal_and_the_other_layers_glorot() {
     let head = std(&gaussian.model.head.weight);
     // Glorot 64 x 4: limit sqrt(6 / 68) = 0.297, std 0.171.
     assert!((0.14..0.2).contains(&head), "Gaussian head kernel std {head}");
+}
+
+#[test]
+fn predictions_draw_the_relaxed_masks_training_would_from_the_same_uniforms() {
+    // Training keeps concrete dropout differentiable (burn ops on the logistic noise);
+    // predictions compute the same masks in one pass. From one stream, the two must agree.
+    let learner = concrete_with_three_rates(0.5);
+    let rows = 64;
+    let inputs: Vec<f32> = (0..rows * 2).map(|i| (i % 7) as f32 * 0.2).collect();
+    let x = Tensor::<2>::from_data(TensorData::new(inputs, [rows, 2]), &learner.valid_device);
+    let device = learner.valid_device.clone();
+    let training = learner.sample_noise(rows, &mut SeededRng::seed_from_u64(5), &device, true);
+    let predicting = learner.sample_noise(rows, &mut SeededRng::seed_from_u64(5), &device, false);
+    let net = learner.valid_net();
+    let outputs = |noise: &Noise| {
+        let out = net.forward_dense(x.clone(), noise, None);
+        let mut v = out.out.into_data().try_to_vec::<f32>().unwrap();
+        v.extend(out.log_var.unwrap().into_data().try_to_vec::<f32>().unwrap());
+        v
+    };
+    let (want, got) = (outputs(&training), outputs(&predicting));
+    let deterministic = outputs(&Noise::default());
+    assert_ne!(want, deterministic, "the draws drop something");
+    for (i, (w, g)) in want.iter().zip(&got).enumerate() {
+        assert!(
+            (w - g).abs() <= 1e-5 * w.abs().max(1.0),
+            "output {i}: training's masks give {w}, predictions' {g}"
+        );
+    }
 }

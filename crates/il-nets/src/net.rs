@@ -97,10 +97,11 @@ impl Dense {
                     .as_ref()
                     .expect("concrete site on a layer without a rate")
                     .val();
-                // The relaxed Bernoulli drop indicator: sigmoid((logit p + logit u) / t).
-                let drop = sigmoid((noise.clone() + p_logit.clone()).div_scalar(temperature));
+                // The relaxed Bernoulli keep indicator, 1 - sigmoid((logit p + logit u) / t), and
+                // the inverted-dropout scale 1 / (1 - p).
+                let keep = sigmoid((noise.clone() + p_logit.clone()).mul_scalar(-1.0 / temperature));
                 let keep_scale = sigmoid(p_logit.neg()).recip();
-                x * drop.neg().add_scalar(1.0) * keep_scale
+                x * keep * keep_scale
             }
         };
         x.matmul(self.weight.val()) + self.bias.val()
@@ -128,8 +129,8 @@ impl Conv {
 pub(crate) enum Site {
     /// A fixed multiplicative mask (0 or `1 / (1 - rate)`), `[rows, width]`.
     Mask(Tensor<2>),
-    /// `log u - log(1 - u)` for uniform `u`, `[rows, width]`; the layer turns it into a relaxed
-    /// Bernoulli mask with its own rate.
+    /// `log(u / (1 - u))` for uniform `u` (a logistic draw), `[rows, width]`; the layer turns it
+    /// into a relaxed Bernoulli mask with its own rate, differentiably (training).
     Concrete(Tensor<2>),
 }
 
