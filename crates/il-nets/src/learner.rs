@@ -11,11 +11,11 @@ use il_core::{
     Policy, SeededRng, UpdateStats,
 };
 use rand::seq::SliceRandom;
-use rand::{RngExt, SeedableRng};
+use rand::SeedableRng;
 
 use crate::config::{Backend, DropoutConfig, HeadConfig, NetConfig, NetParams};
 use crate::error::NetsError;
-use crate::net::{Net, Noise, Site, gaussian_mean};
+use crate::net::{Net, Noise, gaussian_mean};
 
 /// Most rows (states x passes) one committee forward takes; larger requests are split.
 const MAX_COMMITTEE_ROWS: usize = 8192;
@@ -97,7 +97,7 @@ fn plain_device(backend: Backend) -> Device {
     }
 }
 
-fn tensor2(values: Vec<f32>, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
+pub(crate) fn tensor2(values: Vec<f32>, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
     Tensor::from_data(TensorData::new(values, [rows, cols]), device)
 }
 
@@ -220,75 +220,6 @@ impl NetLearner {
 
     fn gather_refs(&self, states: &[&Observation]) -> Result<Vec<f32>, NetsError> {
         self.gather(states.iter().map(|o| (*o).clone()).enumerate())
-    }
-
-    /// The dropout sites of one pass over `rows` rows, drawn from `rng`. For training the
-    /// concrete sites are the logistic noise (the rates' gradients flow through the masks); for
-    /// predictions (`train` false) they are the masks themselves, computed here in one pass.
-    pub(crate) fn sample_noise(&self, rows: usize, rng: &mut SeededRng, device: &Device, train: bool) -> Noise {
-        let dense: Vec<usize> = self.model.dense().map(|d| d.input_dim()).collect();
-        let n = self.model.trunk.len();
-        match self.config().dropout {
-            DropoutConfig::None => Noise::default(),
-            DropoutConfig::Mc { rate: 0.0 } => Noise::default(),
-            DropoutConfig::Mc { rate } => {
-                let scale = 1.0 / (1.0 - rate);
-                let mut mask = |width: usize| {
-                    let m: Vec<f32> = (0..rows * width)
-                        .map(|_| if rng.random::<f32>() < rate { 0.0 } else { scale })
-                        .collect();
-                    Site::Mask(tensor2(m, rows, width, device))
-                };
-                // After every hidden layer: the inputs of trunk layers 1.. and of the heads, which
-                // share one mask (it is one dropout layer on the last hidden layer).
-                let mut sites: Vec<Option<Site>> = vec![None];
-                for &w in &dense[1..=n] {
-                    sites.push(Some(mask(w)));
-                }
-                if self.model.log_var.is_some() {
-                    sites.push(sites[n].clone());
-                }
-                Noise {
-                    sites,
-                    temperature: 1.0,
-                }
-            }
-            DropoutConfig::Concrete { temperature, .. } => {
-                // `logit(u)` of a uniform `u`: a standard logistic draw.
-                let mut logistic = |count: usize| -> Vec<f32> {
-                    (0..count)
-                        .map(|_| {
-                            let u = rng.random::<f32>().clamp(1e-7, 1.0 - 1e-7);
-                            (u / (1.0 - u)).ln()
-                        })
-                        .collect()
-                };
-                let sites = if train {
-                    dense
-                        .iter()
-                        .map(|&w| Some(Site::Concrete(tensor2(logistic(rows * w), rows, w, device))))
-                        .collect()
-                } else {
-                    // The relaxed keep mask `sigmoid(-(logit p + z) / t) / (1 - p)` of each layer.
-                    self.valid
-                        .dense()
-                        .zip(&dense)
-                        .map(|(layer, &w)| {
-                            let p = layer
-                                .rate()
-                                .expect("every dense layer has a rate with concrete dropout");
-                            let (a, keep) = ((p / (1.0 - p)).ln(), 1.0 / (1.0 - p));
-                            let m = logistic(rows * w)
-                                .into_iter()
-                                .map(|z| keep / (1.0 + ((a + z) / temperature).exp()))
-                                .collect();
-                            Some(Site::Mask(tensor2(m, rows, w, device)))
-                        })
-                        .collect()
-                };
-                Noise { sites, temperature }
-            }
-        }
     }
 
     /// Checks the labels and lays them out as training targets: one-hot rows or action values.

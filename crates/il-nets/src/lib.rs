@@ -15,6 +15,7 @@ mod learner;
 #[cfg(test)]
 mod loss_tests;
 mod net;
+mod noise;
 mod persist;
 
 pub use config::{
