@@ -10,8 +10,8 @@ use il_core::{
     Action, CategoricalCommittee, Check, Committee, GaussianCommittee, LabelledSet, Learner, LearnerError, Observation,
     Policy, SeededRng, UpdateStats,
 };
-use rand::seq::SliceRandom;
 use rand::SeedableRng;
+use rand::seq::SliceRandom;
 
 use crate::config::{Backend, DropoutConfig, HeadConfig, NetConfig, NetParams};
 use crate::error::NetsError;
