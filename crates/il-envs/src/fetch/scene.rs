@@ -8,9 +8,9 @@
 //! `[0, 0.05]`); in PickAndPlace a position servo (kp 30000) drives it, which is what the
 //! original's position actuators are. A blocked gripper (Reach, Push) has no actuators in the
 //! original, only the damped joints, whose positions it resets to 0 after every step: the
-//! fingers still give a little when the gripper accelerates or pushes. Fingers and palm touch only the block (the
-//! original excludes the finger pair, and the table contact is the servo's), so the block is
-//! the only thing the solver pushes against them.
+//! fingers still give a little when the gripper accelerates or pushes. Fingers and palm touch
+//! only the block (the original excludes the finger pair, and the table contact is the
+//! servo's), so the block is the only thing the solver pushes against them.
 
 use rapier3d::prelude::*;
 
