@@ -23,28 +23,24 @@ import os
 import subprocess
 import sys
 
+import table_fit  # beside this file
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 TASKS = [("fetch-reach", "FetchReach-v4", "reach"), ("fetch-push", "FetchPush-v4", "push"),
          ("fetch-pick-and-place", "FetchPickAndPlace-v4", "pick-and-place")]
 
 
-def success(args):
-    done = subprocess.run(["cargo", "xtask", "expert-eval", "--json", *args], capture_output=True, text=True)
-    if done.returncode != 0:
-        sys.exit(f"expert-eval {' '.join(args)} failed: {done.stderr.strip()}")
-    return json.loads(done.stdout)["success_rate"]
-
-
 def lines(command):
+    """The JSON lines `command` prints; exits with its stderr if it fails."""
     done = subprocess.run(command, capture_output=True, text=True)
     if done.returncode != 0:
         sys.exit(f"{' '.join(command)} failed: {done.stderr.strip()}")
     return [json.loads(line) for line in done.stdout.splitlines()]
 
 
-def distance(a, b):
-    return math.dist(a, b)
+def success(args):
+    return lines(["cargo", "xtask", "expert-eval", "--json", *args])[0]["success_rate"]
 
 
 def probes(python):
@@ -62,10 +58,10 @@ def probes(python):
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for a, b in zip(theirs, ours):
         steps = list(zip(a["steps"], b["steps"]))[1:]
-        grip = [distance(s["grip"], t["grip"]) * 1000 for s, t in steps]
+        grip = [math.dist(s["grip"], t["grip"]) * 1000 for s, t in steps]
         # Without a placement each side draws its own block: nothing to compare.
         placed = spec_of[a["name"]]["block"] is not None
-        block = [distance(s["block"], t["block"]) * 1000 for s, t in steps] if placed else None
+        block = [math.dist(s["block"], t["block"]) * 1000 for s, t in steps] if placed else None
         finger_theirs = max(abs(v) for s, _ in steps for v in s["finger_qd"])
         finger_ours = max(abs(v) for _, t in steps for v in t["finger_qd"])
         block_cell = f"{sum(block) / len(block):.1f} / {max(block):.1f}" if block else "–"
@@ -73,14 +69,10 @@ def probes(python):
               f"{steps[-1][0]['grip'][2]:.4f} / {steps[-1][1]['grip'][2]:.4f} | {block_cell} | "
               f"{finger_theirs:.4f} / {finger_ours:.4f} |")
     print()
-    fit = subprocess.run([python, os.path.join(HERE, "table_fit.py"), "/dev/stdin"], input="\n".join(
-        json.dumps(p) for p in theirs), capture_output=True, text=True)
-    if fit.returncode != 0:
-        sys.exit(f"table_fit.py failed: {fit.stderr.strip()}")
-    constants = json.loads(fit.stdout[:fit.stdout.index("}\n}") + 3])
+    k, c, mu = table_fit.fit(table_fit.table_probes(theirs))
     print(f"`bench/fidelity/table_fit.py` on these MuJoCo probes fits the table contact of our gripper servo "
-          f"(constants `SURFACE_*` of `crates/il-envs/src/fetch/constants.rs`): stiffness {constants['stiffness']} 1/s², "
-          f"damping {constants['damping']} 1/s, friction {constants['friction']}.\n")
+          f"(constants `SURFACE_*` of `crates/il-envs/src/fetch/constants.rs`): stiffness {round(k)} 1/s², "
+          f"damping {round(c, 1)} 1/s, friction {round(mu, 3)}.\n")
 
 
 def main():

@@ -59,22 +59,28 @@ def error(probes, k, c, mu):
     return sum(per.values()), per
 
 
-def main():
-    probes = {}
-    with open(sys.argv[1]) as f:
-        for line in f:
-            p = json.loads(line)
-            if p["name"] in PROBES:
-                probes[p["name"]] = p["steps"]
+def table_probes(lines):
+    """The table probes' steps by name, from `fetch_probes.py`'s JSON lines (parsed)."""
+    return {p["name"]: p["steps"] for p in lines if p["name"] in PROBES}
+
+
+def fit(probes):
+    """The least-squares (k, c, mu) on `probes` (`table_probes`' result): a grid, then refined."""
     grid = itertools.product([10000, 15000, 20000, 25000, 30000, 35000, 40000, 50000, 60000],
                              [0, 50, 100, 150, 200, 300, 400], [0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0])
-    best = min(grid, key=lambda g: error(probes, *g)[0])
-    k, c, mu = best
+    k, c, mu = min(grid, key=lambda g: error(probes, *g)[0])
     for scale in (0.5, 0.2, 0.1):  # refine around the grid point
         around = itertools.product([k * (1 + scale * d) for d in (-1, -0.5, 0, 0.5, 1)],
                                    [max(0.0, c + 200 * scale * d) for d in (-1, -0.5, 0, 0.5, 1)],
                                    [mu * (1 + scale * d) for d in (-1, -0.5, 0, 0.5, 1)])
         k, c, mu = min(around, key=lambda g: error(probes, *g)[0])
+    return k, c, mu
+
+
+def main():
+    with open(sys.argv[1]) as f:
+        probes = table_probes(json.loads(line) for line in f)
+    k, c, mu = fit(probes)
     total, per = error(probes, k, c, mu)
     print(json.dumps({"z0": Z0, "stiffness": round(k), "damping": round(c, 1), "friction": round(mu, 3),
                       "rms_error_m": {n: math.sqrt(e / (2 * (len(probes[n]) - 1))) for n, e in per.items()}}, indent=1))

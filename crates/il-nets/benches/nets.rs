@@ -30,10 +30,6 @@ fn nets() -> Vec<(&'static str, NetConfig, usize)> {
     ]
 }
 
-fn batch(dim: usize, discrete: bool, rng: &mut SeededRng) -> (LabelledSet, Vec<Observation>) {
-    states(32, dim, discrete, rng)
-}
-
 /// `n` random labelled states.
 fn states(n: usize, dim: usize, discrete: bool, rng: &mut SeededRng) -> (LabelledSet, Vec<Observation>) {
     let mut data = LabelledSet::new();
@@ -144,7 +140,7 @@ fn benches(c: &mut Criterion) {
             config.training.max_steps = Some(1);
             let discrete = matches!(config.head, il_nets::HeadConfig::Categorical { .. });
             let mut rng = SeededRng::seed_from_u64(1);
-            let (data, _) = batch(dim, discrete, &mut rng);
+            let (data, _) = states(32, dim, discrete, &mut rng);
             let mut learner = NetLearner::new(config, 1).unwrap();
             train.bench_function(BenchmarkId::new(name, bname), |b| {
                 b.iter(|| learner.update(&data, &mut rng).unwrap())
@@ -162,7 +158,7 @@ fn benches(c: &mut Criterion) {
             config.backend = backend;
             let discrete = matches!(config.head, il_nets::HeadConfig::Categorical { .. });
             let mut rng = SeededRng::seed_from_u64(2);
-            let (_, obs) = batch(dim, discrete, &mut rng);
+            let (_, obs) = states(32, dim, discrete, &mut rng);
             let refs: Vec<&Observation> = obs.iter().collect();
             let mut learner = NetLearner::new(config, 1).unwrap();
             committee.bench_function(BenchmarkId::new(name, bname), |b| {
@@ -251,7 +247,7 @@ fn ratios() {
     for (name, config, dim) in nets() {
         let discrete = matches!(config.head, il_nets::HeadConfig::Categorical { .. });
         let mut rng = SeededRng::seed_from_u64(3);
-        let (data, obs) = batch(dim, discrete, &mut rng);
+        let (data, obs) = states(32, dim, discrete, &mut rng);
         let refs: Vec<&Observation> = obs.iter().collect();
         let mut one_step = config.clone();
         one_step.training.max_steps = Some(1);

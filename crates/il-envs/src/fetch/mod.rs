@@ -251,6 +251,7 @@ impl FetchEnv {
                 constants::TABLE_CENTRE[k],
                 constants::TABLE_HALF[k] - constants::BLOCK_HALF,
             );
+            // Written so that a NaN is refused too.
             if !(block_xy[k] - centre).abs().le(&half) {
                 return Err(EnvError::Other(format!(
                     "reset_with_block: block {axis} = {} is not on the table ({} to {})",
@@ -260,11 +261,18 @@ impl FetchEnv {
                 )));
             }
         }
+        let episode = goals::Episode {
+            block_xy: Some(block_xy),
+            ..self.draw(seed)
+        };
+        Ok(self.start(episode))
+    }
+
+    /// The block and goal `seed` gives, drawn as the original does.
+    fn draw(&self, seed: u64) -> goals::Episode {
         let mut rng = SeededRng::seed_from_u64(seed);
         let grip = self.task.initial_gripper_pos();
-        let mut episode = goals::sample(&mut rng, grip, true, self.task.target_in_the_air());
-        episode.block_xy = Some(block_xy);
-        Ok(self.start(episode))
+        goals::sample(&mut rng, grip, self.task.has_object(), self.task.target_in_the_air())
     }
 
     fn start(&mut self, episode: goals::Episode) -> Reset {
@@ -333,9 +341,7 @@ impl Env for FetchEnv {
     }
 
     fn reset(&mut self, seed: u64) -> Result<Reset, EnvError> {
-        let mut rng = SeededRng::seed_from_u64(seed);
-        let grip = self.task.initial_gripper_pos();
-        let episode = goals::sample(&mut rng, grip, self.task.has_object(), self.task.target_in_the_air());
+        let episode = self.draw(seed);
         Ok(self.start(episode))
     }
 
