@@ -5,12 +5,15 @@
 reads one query per line, `{"obs": [x, x_dot, theta, theta_dot], "expert_obs": [...]}`, and
 answers `{"action": 1}` (push right) when 0.5 x + x_dot + 10 theta + 3 theta_dot > 0, else
 `{"action": 0}`: a linear state feedback that keeps the pole up and the cart near the centre.
+Batches (`{"batch": [...]}`, answered by `{"actions": [...]}`) and compact arrays are read
+through `qe_jsonl.py`, so it serves any expert options of a run config.
 On Gymnasium's CartPole-v1 it holds the pole for all 500 steps on each of seeds 0-29 (a random
 policy lasts about 22).
 """
 
-import json
 import sys
+
+import qe_jsonl
 
 GAINS = (0.5, 1.0, 10.0, 3.0)
 
@@ -20,9 +23,8 @@ def act(obs):
 
 
 def main():
-    for line in sys.stdin:
-        query = json.loads(line)
-        sys.stdout.write(json.dumps({"action": act(query["expert_obs"])}) + "\n")
+    for query in qe_jsonl.queries(sys.stdin):
+        sys.stdout.write(qe_jsonl.answer(query, [act(s["expert_obs"]) for s in query.states]))
         sys.stdout.flush()
 
 

@@ -1,7 +1,7 @@
 """Serve a Gymnasium environment to qe-dagger over the env protocol (JSON lines on stdin/stdout).
 
     python3 python/gym_env.py ENV_ID [--keys K1,K2,...] [--expert-keys K1,...]
-                              [--kwargs JSON] [--success-key is_success]
+                              [--kwargs JSON] [--success-key is_success] [--compact] [--render]
 
 writes one hello line (the protocol version and the spaces), then answers each request line:
 `{"op": "reset", "seed": S}` with `{"obs": [...]}` and `{"op": "step", "action": A}` with
@@ -16,6 +16,11 @@ protocol's reference.
 - `--success-key` names the `info` entry that says the task is solved (default `is_success`,
   absent: no success flag).
 - `--kwargs` is passed to `gymnasium.make` (e.g. '{"continuous": true}').
+- `--render` makes the env with `render_mode="rgb_array"` and answers `{"op": "render"}` with its
+  frame (`{"width": W, "height": H, "rgb": <compact u8 array>}`), for `cargo xtask render`.
+- `--compact` sends observations as compact arrays (`qe_jsonl.py`): the bytes of uint8 spaces
+  (Atari frames: 28 KB of pixels in 38 KB of base64 rather than about 100 KB of numbers), the
+  float32 bytes of any other. The values are the same as without it.
 
 Non-finite values are sent as `null`, which qe-dagger refuses with an error naming the step and
 the value, rather than learning from them. Anything the env prints goes to stderr, so stdout
@@ -23,6 +28,7 @@ carries only the protocol.
 """
 
 import argparse
+import base64
 import json
 import math
 import sys
@@ -67,10 +73,11 @@ def flat_box_json(spaces):
 class Observations:
     """How a raw observation becomes the learner's (and the expert's) flat values."""
 
-    def __init__(self, space, keys, expert_keys):
+    def __init__(self, space, keys, expert_keys, compact):
         import gymnasium
+        import numpy as np
 
-        self.keys, self.expert_keys = keys, expert_keys
+        self.keys, self.expert_keys, self.compact = keys, expert_keys, compact
         if isinstance(space, gymnasium.spaces.Dict):
             if not keys:
                 fail(f"the observation space is a Dict with keys {list(space.spaces)}: give --keys, in order")
@@ -88,8 +95,16 @@ class Observations:
             self.expert_space = None
         else:
             fail(f"the observation space {space} is neither a Box nor a Dict of Boxes")
+        # Compact arrays: the bytes of uint8 spaces, float32 otherwise.
+        parts = [space.spaces[k] for k in keys] if keys else [space]
+        expert_parts = [space.spaces[k] for k in expert_keys] if expert_keys else parts
 
-    def values(self, obs, keys):
+        def dtype(spaces):
+            return "u8" if all(s.dtype == np.uint8 for s in spaces) else "f32"
+
+        self.dtype, self.expert_dtype = dtype(parts), dtype(expert_parts)
+
+    def values(self, obs, keys, dtype):
         import numpy as np
 
         if keys:
@@ -97,12 +112,17 @@ class Observations:
             flat = np.concatenate(parts)
         else:
             flat = np.asarray(obs, dtype=np.float32).ravel()
-        return [number(x) for x in flat.tolist()]
+        if not self.compact:
+            return [number(x) for x in flat.tolist()]
+        if dtype == "u8":
+            return {"dtype": "u8", "b64": base64.b64encode(flat.astype(np.uint8).tobytes()).decode("ascii")}
+        # Non-finite values travel as they are; the Rust side refuses them with their index.
+        return {"dtype": "f32", "b64": base64.b64encode(flat.astype("<f4").tobytes()).decode("ascii")}
 
     def reply(self, obs):
-        out = {"obs": self.values(obs, self.keys)}
+        out = {"obs": self.values(obs, self.keys, self.dtype)}
         if self.expert_keys:
-            out["expert_obs"] = self.values(obs, self.expert_keys)
+            out["expert_obs"] = self.values(obs, self.expert_keys, self.expert_dtype)
         return out
 
 
@@ -125,6 +145,8 @@ def main():
     parser.add_argument("--expert-keys", default="", help="Dict observations: the entries the expert sees")
     parser.add_argument("--kwargs", default="{}", help="JSON object of gymnasium.make keyword arguments")
     parser.add_argument("--success-key", default="is_success", help="the info entry that flags success")
+    parser.add_argument("--compact", action="store_true", help="observations as base64 arrays, not lists")
+    parser.add_argument("--render", action="store_true", help="answer render requests with rgb_array frames")
     args = parser.parse_args()
 
     protocol_out = sys.stdout
@@ -140,10 +162,12 @@ def main():
         assert isinstance(kwargs, dict)
     except (ValueError, AssertionError):
         fail(f"--kwargs {args.kwargs!r} is not a JSON object")
+    if args.render:
+        kwargs["render_mode"] = "rgb_array"
     env = gymnasium.make(args.env_id, **kwargs)
     keys = [k for k in args.keys.split(",") if k]
     expert_keys = [k for k in args.expert_keys.split(",") if k]
-    obs_map = Observations(env.observation_space, keys, expert_keys)
+    obs_map = Observations(env.observation_space, keys, expert_keys, args.compact)
     action_space = env.action_space
 
     def send(message):
@@ -157,6 +181,8 @@ def main():
     }
     if obs_map.expert_space is not None:
         hello["expert_obs_shape"] = obs_map.expert_space["shape"]
+    if args.render:
+        hello["render"] = True
     send(hello)
 
     for line in sys.stdin:
@@ -179,8 +205,14 @@ def main():
             success = info.get(args.success_key)
             reply["success"] = None if success is None else bool(success)
             send(reply)
+        elif op == "render" and args.render:
+            frame = np.ascontiguousarray(env.render(), dtype=np.uint8)
+            if frame.ndim != 3 or frame.shape[2] != 3:
+                fail(f"env.render() gave an array of shape {frame.shape}, not height x width x 3")
+            rgb = base64.b64encode(frame.tobytes()).decode("ascii")
+            send({"width": int(frame.shape[1]), "height": int(frame.shape[0]), "rgb": {"dtype": "u8", "b64": rgb}})
         else:
-            fail(f"unknown request {line.strip()!r}: expected op `reset` or `step`")
+            fail(f"unknown request {line.strip()!r}: expected op `reset` or `step`" + (" or `render`" if args.render else ""))
     env.close()
 
 

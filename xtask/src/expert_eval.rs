@@ -75,7 +75,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let (expert, expert_name): (BoxedExpert, String) = match (&args.expert_cmd, &args.expert_of, task) {
         (Some(cmd), _, _) => (
-            Box::new(ExternalExpert::spawn(cmd, ExternalExpertOptions { timeout })?),
+            Box::new(ExternalExpert::spawn(
+                cmd,
+                ExternalExpertOptions {
+                    timeout,
+                    ..Default::default()
+                },
+            )?),
             format!("external `{cmd}`"),
         ),
         (None, Some(name), _) => {

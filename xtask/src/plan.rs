@@ -86,7 +86,7 @@ impl Plan {
         let expert = args.expert_cmd.as_ref().map(|cmd| {
             Source::Program(Program {
                 cmd: cmd.clone(),
-                timeout_s: None,
+                ..Program::default()
             })
         });
         let mut figures = Vec::new();

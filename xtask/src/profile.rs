@@ -140,6 +140,13 @@ impl<X: Expert> Expert for TimedExpert<X> {
         self.sheet.borrow_mut().evaluating = false;
         timed(&self.sheet, Phase::ExpertLabels, || self.inner.label(query))
     }
+
+    fn label_batch(&mut self, queries: &[Query<'_>], actions: &mut Vec<Action>) -> Result<(), ExpertError> {
+        self.sheet.borrow_mut().evaluating = false;
+        timed(&self.sheet, Phase::ExpertLabels, || {
+            self.inner.label_batch(queries, actions)
+        })
+    }
 }
 
 struct TimedLearner<L> {

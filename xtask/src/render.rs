@@ -6,12 +6,15 @@ use std::collections::HashMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::PathBuf;
+use std::time::Duration;
 
 use anyhow::{Context, bail};
 use il_core::{Action, Env, Expert, Frame, Learner, Query};
-use il_envs::BoxedEnv;
+use il_envs::{BoxedEnv, ExternalEnv};
 use il_experts::{ExternalExpert, ExternalExpertOptions};
 use il_nets::NetLearner;
+
+use crate::experiment::ENV_TIMEOUT_S;
 
 /// Arguments of `render`.
 #[derive(Debug, clap::Args)]
@@ -19,6 +22,11 @@ pub struct Args {
     /// Registered environment name (every built-in env draws itself).
     #[arg(long, default_value = "invaders", conflicts_with = "run")]
     pub env: String,
+    /// External environment command (docs/EXTERNAL.md), in place of `--env`; it must draw
+    /// itself (`"render": true` in its hello, `python/gym_env.py --render`), and a learner or an
+    /// external expert plays it.
+    #[arg(long, conflicts_with = "run")]
+    pub env_cmd: Option<String>,
     /// A run folder: its env, played by its final learner (`learner.bin`).
     #[arg(long)]
     pub run: Option<PathBuf>,
@@ -75,6 +83,24 @@ fn parts(args: &Args) -> anyhow::Result<(BoxedEnv, Actor, String, String)> {
             format!("learner {}", path.display()),
         ));
     }
+    if let Some(cmd) = &args.env_cmd {
+        let env = ExternalEnv::spawn(cmd, Duration::from_secs_f64(ENV_TIMEOUT_S))?;
+        let (actor, name) = match (&args.learner, &args.expert_cmd) {
+            (Some(path), _) => (
+                Actor::Learner(NetLearner::load(path)?),
+                format!("learner {}", path.display()),
+            ),
+            (None, Some(expert)) => (
+                Actor::Expert(Box::new(ExternalExpert::spawn(
+                    expert,
+                    ExternalExpertOptions::default(),
+                )?)),
+                format!("expert `{expert}`"),
+            ),
+            (None, None) => bail!("--env-cmd has no built-in expert: give --learner FILE or --expert-cmd CMD"),
+        };
+        return Ok((Box::new(env), actor, format!("`{cmd}`"), name));
+    }
     let task = il_envs::task(&args.env)?;
     let (actor, name) = match (&args.learner, &args.expert_cmd) {
         (Some(path), _) => (
@@ -120,7 +146,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .reset(args.seed)
         .with_context(|| format!("reset with seed {}", args.seed))?;
     let Some(first) = env.render() else {
-        bail!("environment {env_name} does not draw itself (its `Env::render` gives nothing)");
+        bail!(
+            "environment {env_name} does not draw itself (its `Env::render` gives nothing; an external env \
+             must say `\"render\": true` in its hello and answer {{\"op\":\"render\"}}, as `python/gym_env.py --render` does)"
+        );
     };
     let (mut obs, mut expert_obs) = (reset.obs, reset.expert_obs);
     let mut images = vec![first];

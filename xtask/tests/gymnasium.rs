@@ -153,6 +153,38 @@ fn a_gymnasium_env_with_a_python_expert_runs_and_resumes_after_a_kill_like_a_bui
     let e: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(e["returns"].as_array().unwrap().len(), 3, "{e}");
 
+    // Watched: the learner plays the env served with its frames (Gymnasium's rgb_array).
+    let sheet = dir.join("cartpole.png");
+    let o = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args([
+            "render",
+            "--frames",
+            "30",
+            "--env-cmd",
+            &format!("{env_cmd} --render"),
+            "--learner",
+        ])
+        .arg(whole.join("learner.bin"))
+        .arg("--out")
+        .arg(&sheet)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let png = std::fs::read(&sheet).unwrap();
+    assert!(png.starts_with(b"\x89PNG") && png.len() > 10_000, "{} bytes", png.len());
+    let o = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(["render", "--env-cmd", &env_cmd, "--learner"])
+        .arg(whole.join("learner.bin"))
+        .arg("--out")
+        .arg(&sheet)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains(r#"must say `"render": true` in its hello"#),
+        "{err}"
+    );
+
     // Killed after its fifth record, then rerun: the same records as the uninterrupted run.
     let killed = dir.join("killed");
     let mut child = run_command(&config, &killed).spawn().unwrap();
@@ -208,5 +240,35 @@ fn an_env_program_that_fails_mid_run_stops_it_with_the_step_and_keeps_the_record
     assert!(err.contains("Traceback: the env died"), "quotes its stderr: {err}");
     let kept = common::records(&out);
     assert!(!kept.is_empty(), "the iterations before the crash are kept");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn compact_observations_and_batched_labels_give_the_records_of_lists_asked_one_at_a_time() {
+    let Some(python) = python_or_skip("the compact run") else {
+        return;
+    };
+    let dir = common::temp_dir("gym", "compact");
+    let config = cartpole_config(&dir, &python);
+    let plain = dir.join("plain");
+    let o = run_command(&config, &plain).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    // The env sends base64 float32 arrays; the expert gets each iteration's 4 picks in one line,
+    // as base64 arrays, without the learner's `obs`.
+    let mut c: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&config).unwrap()).unwrap();
+    c["env"]["cmd"] = format!("{} --compact", c["env"]["cmd"].as_str().unwrap()).into();
+    c["expert"]["batch"] = true.into();
+    c["expert"]["encoding"] = "compact".into();
+    c["expert"]["send_obs"] = false.into();
+    std::fs::write(&config, c.to_string()).unwrap();
+    let compact = dir.join("compact");
+    let o = run_command(&config, &compact).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(common::records(&compact), common::records(&plain));
+    assert_eq!(
+        std::fs::read_to_string(compact.join("queries.jsonl")).unwrap(),
+        std::fs::read_to_string(plain.join("queries.jsonl")).unwrap()
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -9,8 +9,8 @@ use serde::{Deserialize, Serialize};
 use crate::config::LoopParams;
 use crate::data::{Driver, LabelledSet, Pool, PoolEntry};
 use crate::env::Env;
-use crate::error::{LearnerError, LoopError};
-use crate::expert::Expert;
+use crate::error::{ExpertError, LearnerError, LoopError};
+use crate::expert::{Expert, Query};
 use crate::learner::{Learner, Policy};
 use crate::obs::Observation;
 use crate::record::IterationRecord;
@@ -239,26 +239,62 @@ impl<E: Env, X: Expert, L: Learner, S: Selector> QeDagger<E, X, L, S> {
             self.check_selection(&pool, &selection, budget, i)?;
             selection
         };
-        for pick in &selection.picks {
+        // One batch: an expert that answers faster in batches may (Expert::label_batch).
+        let queries: Vec<Query<'_>> = selection
+            .picks
+            .iter()
+            .map(|pick| pool.entries()[pick.index].query())
+            .collect();
+        let mut actions = Vec::with_capacity(queries.len());
+        let labelled = if queries.is_empty() {
+            Ok(())
+        } else {
+            self.expert.label_batch(&queries, &mut actions)
+        };
+        let context = |k: usize| {
+            let pick = &selection.picks[k];
             let entry = &pool.entries()[pick.index];
-            let context = || {
-                format!(
-                    "iteration {i}, labelling pool state {} (episode {}, step {})",
-                    pick.index, entry.episode, entry.step
-                )
-            };
-            let action = self.expert.label(entry.query()).map_err(|source| LoopError::Expert {
-                context: context(),
-                source,
-            })?;
+            format!(
+                "iteration {i}, labelling pool state {} (episode {}, step {})",
+                pick.index, entry.episode, entry.step
+            )
+        };
+        let answered = actions.len();
+        if labelled.is_ok() && answered != queries.len() {
+            return Err(LoopError::Expert {
+                context: format!("iteration {i}, labelling {} pool states in one batch", queries.len()),
+                source: ExpertError::new(format!(
+                    "the expert gave {answered} actions for {} states",
+                    queries.len()
+                )),
+            });
+        }
+        // Every answer is a query; the valid ones (all those before an expert error) are kept,
+        // and the first answer outside the action space is the error.
+        let mut first_bad = None;
+        for (k, action) in actions.into_iter().take(queries.len()).enumerate() {
             self.state.total_queries += 1;
-            action_space
-                .check_action(&action)
-                .map_err(|source| LoopError::BadLabel {
-                    context: context(),
-                    source,
-                })?;
-            self.labelled.push(entry.obs.clone(), action, Driver::Learner, i);
+            match action_space.check_action(&action) {
+                Ok(()) => {
+                    let entry = &pool.entries()[selection.picks[k].index];
+                    self.labelled.push(entry.obs.clone(), action, Driver::Learner, i);
+                }
+                Err(source) => {
+                    first_bad.get_or_insert((k, source));
+                }
+            }
+        }
+        if let Some((k, source)) = first_bad {
+            return Err(LoopError::BadLabel {
+                context: context(k),
+                source,
+            });
+        }
+        if let Err(source) = labelled {
+            return Err(LoopError::Expert {
+                context: context(answered.min(queries.len() - 1)),
+                source,
+            });
         }
         let queries = self.state.total_queries - queries_before;
 

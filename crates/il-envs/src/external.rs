@@ -13,11 +13,14 @@
 //! line per request: `{"op": "reset", "seed": 3}` with `{"obs": [...]}`, and `{"op": "step",
 //! "action": 1}` (or `"action": [0.5, -0.2]`) with `{"obs": [...], "reward": 1.0, "terminated":
 //! false, "truncated": false}`, plus optional `"success"` (a boolean or null) and
-//! `"expert_obs"` (what the expert labels from; default: `obs`).
+//! `"expert_obs"` (what the expert labels from; default: `obs`). A hello with `"render": true`
+//! also answers `{"op": "render"}` with a frame (see [`Env::render`] on this type). Either observation may come as a
+//! compact array instead of a list (`{"dtype": "u8", "b64": "..."}`, see [`il_jsonl::decode_compact`]).
 
+use std::cell::RefCell;
 use std::time::Duration;
 
-use il_core::{Action, Env, EnvError, Observation, Reset, Space, Step};
+use il_core::{Action, Env, EnvError, Frame, Observation, Reset, Space, Step};
 use il_jsonl::{LineProcess, quote};
 use serde_json::{Map, Value};
 
@@ -33,11 +36,16 @@ pub const ENV_PROTOCOL: u64 = 1;
 /// the action space are refused before they are sent.
 #[derive(Debug)]
 pub struct ExternalEnv {
-    process: LineProcess,
+    /// In a cell so that `render(&self)` can ask for a frame.
+    process: RefCell<LineProcess>,
     observation_space: Space,
     action_space: Space,
     obs_shape: Vec<usize>,
     expert_obs_shape: Vec<usize>,
+    /// Whether the hello said the program draws frames (`"render": true`).
+    renders: bool,
+    /// The seed of the episode last reset and the steps taken in it (what `render` draws).
+    shown: Option<(u64, usize)>,
     /// The seed of the running episode and the steps taken in it; `None` before a reset or after
     /// the episode ended (or the program failed).
     episode: Option<(u64, usize)>,
@@ -75,7 +83,12 @@ impl ExternalEnv {
                 quote(&line)
             ))
         };
-        let (observation_space, action_space, expert_obs_shape) = read_hello(&line).map_err(bad)?;
+        let Hello {
+            observation_space,
+            action_space,
+            expert_obs_shape,
+            renders,
+        } = read_hello(&line).map_err(bad)?;
         let Space::Box { shape, .. } = &observation_space else {
             unreachable!("parse_hello reads the observation space as a box")
         };
@@ -83,16 +96,18 @@ impl ExternalEnv {
         Ok(ExternalEnv {
             expert_obs_shape: expert_obs_shape.unwrap_or_else(|| obs_shape.clone()),
             obs_shape,
-            process,
+            process: RefCell::new(process),
             observation_space,
             action_space,
+            renders,
+            shown: None,
             episode: None,
         })
     }
 
     /// The command line the program runs.
-    pub fn command(&self) -> &str {
-        self.process.command()
+    pub fn command(&self) -> String {
+        self.process.borrow().command().to_string()
     }
 
     /// The shape of the expert's observations.
@@ -102,7 +117,7 @@ impl ExternalEnv {
 
     /// Sends `request` and returns the reply line, or the error naming `what`.
     fn ask(&mut self, request: &str, what: &str) -> Result<String, EnvError> {
-        self.process.ask(request).map_err(|e| {
+        self.process.get_mut().ask(request).map_err(|e| {
             self.episode = None;
             env_error(format!("{what}: {e}"))
         })
@@ -112,7 +127,7 @@ impl ExternalEnv {
         self.episode = None;
         env_error(format!(
             "{what}: env `{}` replied `{}` to `{}`: {why}",
-            self.process.command(),
+            self.process.get_mut().command(),
             quote(line),
             quote(request)
         ))
@@ -186,6 +201,7 @@ impl Env for ExternalEnv {
         let line = self.ask(&request, &what)?;
         let reset = read_reset(&line, self.shapes()).map_err(|why| self.bad_reply(&what, &request, &line, &why))?;
         self.episode = Some((seed, 0));
+        self.shown = Some((seed, 0));
         Ok(reset)
     }
 
@@ -203,8 +219,75 @@ impl Env for ExternalEnv {
         let line = self.ask(&request, &what)?;
         let step = read_step(&line, self.shapes()).map_err(|why| self.bad_reply(&what, &request, &line, &why))?;
         self.episode = (!step.done()).then_some((seed, steps + 1));
+        self.shown = Some((seed, steps + 1));
         Ok(step)
     }
+
+    /// The program's frame, for a program whose hello has `"render": true`: `{"op":"render"}`
+    /// answered by `{"width": W, "height": H, "rgb": <W x H x 3 bytes, rows from the top>}` (a
+    /// compact u8 array or a list). A failure is written to stderr as one line and gives `None`,
+    /// since `render` has no error to return.
+    fn render(&self) -> Option<Frame> {
+        let (seed, steps) = self.shown?;
+        if !self.renders {
+            return None;
+        }
+        let what = format!("render after step {steps} of reset(seed {seed})");
+        let request = r#"{"op":"render"}"#;
+        let mut process = self.process.borrow_mut();
+        let frame = match process.ask(request) {
+            Ok(line) => read_frame(&line).map_err(|why| {
+                format!(
+                    "{what}: env `{}` replied `{}` to `{request}`: {why}",
+                    process.command(),
+                    quote(&line)
+                )
+            }),
+            Err(e) => Err(format!("{what}: {e}")),
+        };
+        frame.map_err(|e| eprintln!("{e}")).ok()
+    }
+}
+
+/// A render reply's frame, or why the line is not one.
+fn read_frame(line: &str) -> Result<Frame, String> {
+    let reply = parse_object(line)?;
+    if let Some(extra) = reply.keys().find(|k| !["width", "height", "rgb"].contains(&k.as_str())) {
+        return Err(format!(
+            "unknown field `{extra}` (a render reply has `width`, `height` and `rgb`)"
+        ));
+    }
+    let side = |key: &str| {
+        reply
+            .get(key)
+            .and_then(Value::as_u64)
+            .filter(|&n| (1..=8192).contains(&n))
+            .map(|n| n as usize)
+            .ok_or_else(|| format!("`{key}` must be a number of pixels in 1..=8192"))
+    };
+    let (width, height) = (side("width")?, side("height")?);
+    let values = match reply.get("rgb") {
+        Some(Value::Object(compact)) => il_jsonl::decode_compact(compact).map_err(|why| format!("`rgb`: {why}"))?,
+        Some(Value::Array(list)) => list.iter().map(|x| x.as_f64().unwrap_or(-1.0) as f32).collect(),
+        _ => return Err("no `rgb` (a compact u8 array or a list of bytes)".into()),
+    };
+    if values.len() != width * height * 3 {
+        return Err(format!(
+            "`rgb` has {} values; a {width} x {height} frame has {}",
+            values.len(),
+            width * height * 3
+        ));
+    }
+    let rgb = values
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| {
+            (v.fract() == 0.0 && (0.0..=255.0).contains(&v))
+                .then_some(v as u8)
+                .ok_or_else(|| format!("`rgb` value {i} ({v}) is not a byte"))
+        })
+        .collect::<Result<Vec<u8>, String>>()?;
+    Ok(Frame::new(width, height, rgb))
 }
 
 fn parse_object(line: &str) -> Result<Map<String, Value>, String> {
@@ -218,14 +301,24 @@ fn parse_object(line: &str) -> Result<Map<String, Value>, String> {
     }
 }
 
-/// The observation space (a box), the action space and the `expert_obs_shape` (if given) of a
-/// hello line, or why it is not one.
-fn read_hello(line: &str) -> Result<(Space, Space, Option<Vec<usize>>), String> {
+/// What a hello line says.
+struct Hello {
+    /// A box.
+    observation_space: Space,
+    action_space: Space,
+    /// If given.
+    expert_obs_shape: Option<Vec<usize>>,
+    /// Whether the program answers `{"op":"render"}`.
+    renders: bool,
+}
+
+/// The spaces and options of a hello line, or why it is not one.
+fn read_hello(line: &str) -> Result<Hello, String> {
     parse_hello(&parse_object(line)?)
 }
 
-/// The observation and action spaces of a hello, and its `expert_obs_shape` if given.
-fn parse_hello(hello: &Map<String, Value>) -> Result<(Space, Space, Option<Vec<usize>>), String> {
+/// The spaces and options of a hello.
+fn parse_hello(hello: &Map<String, Value>) -> Result<Hello, String> {
     match hello.get("protocol") {
         Some(Value::Number(n)) if n.as_u64() == Some(ENV_PROTOCOL) => {}
         Some(other) => {
@@ -246,13 +339,29 @@ fn parse_hello(hello: &Map<String, Value>) -> Result<(Space, Space, Option<Vec<u
         None | Some(Value::Null) => None,
         Some(v) => Some(parse_shape(v).map_err(|why| format!("`expert_obs_shape`: {why}"))?),
     };
-    if let Some(extra) = hello
-        .keys()
-        .find(|k| !["protocol", "observation_space", "action_space", "expert_obs_shape"].contains(&k.as_str()))
-    {
+    let renders = match hello.get("render") {
+        None => false,
+        Some(Value::Bool(b)) => *b,
+        Some(other) => return Err(format!("`render` = {other}: must be true or false")),
+    };
+    if let Some(extra) = hello.keys().find(|k| {
+        ![
+            "protocol",
+            "observation_space",
+            "action_space",
+            "expert_obs_shape",
+            "render",
+        ]
+        .contains(&k.as_str())
+    }) {
         return Err(format!("unknown field `{extra}`"));
     }
-    Ok((observation, action, expert_obs_shape))
+    Ok(Hello {
+        observation_space: observation,
+        action_space: action,
+        expert_obs_shape,
+        renders,
+    })
 }
 
 fn parse_shape(v: &Value) -> Result<Vec<usize>, String> {
@@ -329,26 +438,42 @@ fn finite_f32(x: &Value) -> Option<f32> {
 /// The observation under `key` with `shape`'s count of finite values, or `None` if absent.
 fn observation(reply: &Map<String, Value>, key: &str, shape: &[usize]) -> Result<Option<Observation>, String> {
     let Some(v) = reply.get(key) else { return Ok(None) };
-    let values = v
-        .as_array()
-        .ok_or_else(|| format!("`{key}` is not a list of numbers"))?;
     let len: usize = shape.iter().product();
-    if values.len() != len {
-        return Err(format!(
-            "`{key}` has {} values, the space {shape:?} {len}",
-            values.len()
-        ));
-    }
-    let values = values
-        .iter()
-        .enumerate()
-        .map(|(i, x)| match x {
-            Value::Null => Err(format!(
-                "`{key}` value {i} is null (a NaN or an infinity where the env sent it?)"
-            )),
-            _ => finite_f32(x).ok_or_else(|| format!("`{key}` value {i} ({x}) is not a finite f32")),
-        })
-        .collect::<Result<Vec<f32>, String>>()?;
+    let count = |n: usize| {
+        if n == len {
+            Ok(())
+        } else {
+            Err(format!("`{key}` has {n} values, the space {shape:?} {len}"))
+        }
+    };
+    let values = match v {
+        Value::Array(values) => {
+            count(values.len())?;
+            values
+                .iter()
+                .enumerate()
+                .map(|(i, x)| match x {
+                    Value::Null => Err(format!(
+                        "`{key}` value {i} is null (a NaN or an infinity where the env sent it?)"
+                    )),
+                    _ => finite_f32(x).ok_or_else(|| format!("`{key}` value {i} ({x}) is not a finite f32")),
+                })
+                .collect::<Result<Vec<f32>, String>>()?
+        }
+        Value::Object(compact) => {
+            let values = il_jsonl::decode_compact(compact).map_err(|why| format!("`{key}`: {why}"))?;
+            count(values.len())?;
+            if let Some(i) = values.iter().position(|x| !x.is_finite()) {
+                return Err(format!("`{key}` value {i} ({}) is not finite", values[i]));
+            }
+            values
+        }
+        _ => {
+            return Err(format!(
+                "`{key}` is neither a list of numbers nor a compact array {{\"dtype\", \"b64\"}}"
+            ));
+        }
+    };
     Observation::new(values, shape.to_vec())
         .map(Some)
         .map_err(|e| e.to_string())

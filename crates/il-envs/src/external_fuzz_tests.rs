@@ -233,7 +233,12 @@ fn fuzz_env_hellos_never_panic_and_every_space_is_valid() {
     runner()
         .run(&near(hello_object()), |line| {
             match read_hello(&line) {
-                Ok((observation, action, expert)) => {
+                Ok(super::Hello {
+                    observation_space: observation,
+                    action_space: action,
+                    expert_obs_shape: expert,
+                    ..
+                }) => {
                     accepted.set(accepted.get() + 1);
                     let Space::Box { shape, low, high } = &observation else {
                         return Err(TestCaseError::fail(format!("a discrete observation space from {line}")));

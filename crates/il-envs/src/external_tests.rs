@@ -62,6 +62,63 @@ fn a_program_speaking_the_protocol_is_an_env() {
 }
 
 #[test]
+fn observations_may_come_as_compact_arrays_with_the_same_values() {
+    // [0.1, -3.5] as little-endian f32, and the bytes 7, 200, 255 read as byte / 255.
+    let b64 = il_jsonl::compact_f32(&[0.1, -3.5]);
+    let hello = HELLO.replace(r#"}}"#, r#"}, "expert_obs_shape": [3]}"#);
+    let reset = format!(r#"{{"obs": {b64}, "expert_obs": {{"dtype": "u8", "divisor": 255, "b64": "B8j/"}}}}"#);
+    let step = r#"{"obs": {"dtype": "u8", "b64": "AP8="}, "expert_obs": [1, 2, 3], "reward": 0, "terminated": true, "truncated": false}"#;
+    let mut env = spawn(&hello, &[&reset, step]).unwrap();
+    let reset = env.reset(0).unwrap();
+    assert_eq!(reset.obs.to_vec(), [0.1, -3.5]);
+    assert_eq!(
+        reset.expert_obs.to_vec(),
+        [7.0 / 255.0, 200.0 / 255.0, 1.0],
+        "bytes read as byte / divisor"
+    );
+    assert_eq!(env.step(&Action::Discrete(0)).unwrap().obs.to_vec(), [0.0, 255.0]);
+}
+
+#[test]
+fn a_program_that_renders_gives_its_frames_and_one_that_does_not_gives_none() {
+    let hello = HELLO.replace(r#"}}"#, r#"}, "render": true}"#);
+    // A 2 x 1 frame: a red pixel and a white one, as a compact array, then as a list; then a
+    // frame of the wrong size.
+    let red_white = il_jsonl::compact_u8(&[255, 0, 0, 255, 255, 255], 1);
+    let mut env = spawn(
+        &hello,
+        &[
+            r#"{"obs": [0, 0]}"#,
+            &format!(r#"{{"width": 2, "height": 1, "rgb": {red_white}}}"#),
+            r#"{"obs": [0, 0], "reward": 0, "terminated": false, "truncated": false}"#,
+            r#"{"width": 1, "height": 1, "rgb": [0, 128, 255]}"#,
+            r#"{"width": 2, "height": 2, "rgb": [0, 128, 255]}"#,
+        ],
+    )
+    .unwrap();
+    assert!(env.render().is_none(), "nothing to draw before a reset");
+    env.reset(5).unwrap();
+    let frame = env.render().unwrap();
+    assert_eq!((frame.width(), frame.height()), (2, 1));
+    assert_eq!((frame.pixel(0, 0), frame.pixel(1, 0)), ([255, 0, 0], [255, 255, 255]));
+    env.step(&Action::Discrete(0)).unwrap();
+    assert_eq!(env.render().unwrap().pixel(0, 0), [0, 128, 255]);
+    assert!(env.render().is_none(), "a frame of the wrong size is refused");
+    assert_eq!(
+        super::read_frame(r#"{"width": 2, "height": 2, "rgb": [0, 128, 255]}"#).unwrap_err(),
+        "`rgb` has 3 values; a 2 x 2 frame has 12"
+    );
+    assert_eq!(
+        super::read_frame(r#"{"width": 1, "height": 1, "rgb": [0, 128, 256]}"#).unwrap_err(),
+        "`rgb` value 2 (256) is not a byte"
+    );
+    // Without `"render": true` in its hello, a program is never asked for frames.
+    let mut env = spawn(HELLO, &[r#"{"obs": [0, 0]}"#]).unwrap();
+    env.reset(0).unwrap();
+    assert!(env.render().is_none());
+}
+
+#[test]
 fn the_expert_sees_the_learners_observation_unless_told_otherwise() {
     let mut env = spawn(HELLO, &[r#"{"obs": [0.5, 2]}"#]).unwrap();
     let reset = env.reset(0).unwrap();
@@ -109,8 +166,12 @@ fn a_bad_hello_is_refused_with_what_was_wrong() {
             "`high` value 0 (\"a\") is neither a number nor null",
         ),
         (
-            r#"{"protocol": 1, "observation_space": {"shape": [1], "low": [0], "high": [1]}, "action_space": {"n": 2}, "render": true}"#,
-            "unknown field `render`",
+            r#"{"protocol": 1, "observation_space": {"shape": [1], "low": [0], "high": [1]}, "action_space": {"n": 2}, "renders": true}"#,
+            "unknown field `renders`",
+        ),
+        (
+            r#"{"protocol": 1, "observation_space": {"shape": [1], "low": [0], "high": [1]}, "action_space": {"n": 2}, "render": 1}"#,
+            "`render` = 1: must be true or false",
         ),
     ];
     for (hello, want) in cases {
@@ -171,6 +232,23 @@ fn a_bad_reply_names_the_step_and_what_came_back() {
             "unknown field `info`",
         ),
         (r#"[1, 2]"#, "not a JSON object"),
+        (
+            // 1.0 and NaN as little-endian f32.
+            r#"{"obs": {"dtype": "f32", "b64": "AACAPwAAwH8="}, "reward": 0, "terminated": false, "truncated": false}"#,
+            "`obs` value 1 (NaN) is not finite",
+        ),
+        (
+            r#"{"obs": {"dtype": "u8", "b64": "AQID"}, "reward": 0, "terminated": false, "truncated": false}"#,
+            "`obs` has 3 values, the space [2] 2",
+        ),
+        (
+            r#"{"obs": {"dtype": "i8", "b64": "AQI="}, "reward": 0, "terminated": false, "truncated": false}"#,
+            "`obs`: `dtype` = \"i8\"",
+        ),
+        (
+            r#"{"obs": "AQI=", "reward": 0, "terminated": false, "truncated": false}"#,
+            "`obs` is neither a list of numbers nor a compact array",
+        ),
     ];
     for (reply, want) in cases {
         let mut env = spawn(HELLO, &[r#"{"obs": [0, 0]}"#, ok_step, reply]).unwrap();

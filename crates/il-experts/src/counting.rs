@@ -73,6 +73,17 @@ impl<X: Expert> Expert for Counting<X> {
         slot.fetch_add(1, Ordering::Relaxed);
         out
     }
+
+    fn label_batch(&mut self, queries: &[Query<'_>], actions: &mut Vec<Action>) -> Result<(), ExpertError> {
+        let before = actions.len();
+        let out = self.inner.label_batch(queries, actions);
+        let answered = (actions.len() - before) as u64;
+        self.counter.answered.fetch_add(answered, Ordering::Relaxed);
+        if out.is_err() {
+            self.counter.failed.fetch_add(1, Ordering::Relaxed);
+        }
+        out
+    }
 }
 
 #[cfg(test)]

@@ -7,7 +7,7 @@
 
 use std::time::Duration;
 
-use il_core::{Action, Expert, ExpertError, Query};
+use il_core::{Action, Expert, ExpertError, Observation, Query};
 use il_jsonl::{LineProcess, ProcessError};
 
 pub(crate) use il_jsonl::quote;
@@ -15,15 +15,54 @@ pub(crate) use il_jsonl::quote;
 /// Options of an [`ExternalExpert`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct ExternalExpertOptions {
-    /// How long to wait for each reply. A program that takes longer is stopped, since its late
-    /// reply would answer the wrong query.
+    /// How long to wait for each reply (per state, for a batch). A program that takes longer is
+    /// stopped, since its late reply would answer the wrong query.
     pub timeout: Duration,
+    /// Send the states a selector picked from one roll-out in one line, `{"batch": [query,
+    /// ...]}`, answered by one line `{"actions": [...]}` (see [`Expert::label_batch`]); without
+    /// it, one line per state. Expert-driven roll-out steps are always asked one at a time.
+    pub batch: bool,
+    /// How a query's values are written.
+    pub encoding: Encoding,
+    /// Whether queries carry `obs` (what the learner saw) besides `expert_obs` (what the expert
+    /// labels from). An expert that reads only `expert_obs` is spared Invaders' pixels.
+    pub send_obs: bool,
 }
 
 impl Default for ExternalExpertOptions {
     fn default() -> Self {
         ExternalExpertOptions {
             timeout: Duration::from_secs(10),
+            batch: false,
+            encoding: Encoding::Lists,
+            send_obs: true,
+        }
+    }
+}
+
+/// How an observation is written in a query.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Encoding {
+    /// A list of numbers, `[0.01, 1.4, ...]`, each the shortest text that reads back as the same
+    /// f32.
+    #[default]
+    Lists,
+    /// A compact array (`il_jsonl::decode_compact`): stacked u8 frames as their bytes,
+    /// `{"dtype": "u8", "divisor": 255, "b64": "..."}`, any other observation as its f32 bytes,
+    /// `{"dtype": "f32", "b64": "..."}`. Exact either way.
+    Compact,
+}
+
+impl Encoding {
+    /// `obs` written this way.
+    pub fn write(self, obs: &Observation) -> String {
+        match (self, obs.frames()) {
+            (Encoding::Lists, _) => serde_json::to_string(&obs.to_vec()).expect("f32 vectors serialise"),
+            (Encoding::Compact, Some(frames)) => {
+                let bytes: Vec<u8> = frames.iter().flat_map(|f| f.iter().copied()).collect();
+                il_jsonl::compact_u8(&bytes, 255)
+            }
+            (Encoding::Compact, None) => il_jsonl::compact_f32(&obs.to_vec()),
         }
     }
 }
@@ -40,6 +79,7 @@ impl Default for ExternalExpertOptions {
 #[derive(Debug)]
 pub struct ExternalExpert {
     process: LineProcess,
+    options: ExternalExpertOptions,
 }
 
 fn expert_error(e: ProcessError) -> ExpertError {
@@ -69,13 +109,13 @@ impl ExternalExpert {
     /// Starts `command` through `sh -c`, so a command line with arguments works as typed.
     pub fn spawn(command: &str, options: ExternalExpertOptions) -> Result<Self, ExpertError> {
         let process = LineProcess::spawn("expert", command, options.timeout).map_err(expert_error)?;
-        Ok(ExternalExpert { process })
+        Ok(ExternalExpert { process, options })
     }
 
     /// Starts a program with its arguments, without a shell.
     pub fn spawn_program(program: &str, args: &[&str], options: ExternalExpertOptions) -> Result<Self, ExpertError> {
         let process = LineProcess::spawn_program("expert", program, args, options.timeout).map_err(expert_error)?;
-        Ok(ExternalExpert { process })
+        Ok(ExternalExpert { process, options })
     }
 
     /// The command line the expert runs.
@@ -89,25 +129,80 @@ impl ExternalExpert {
     }
 }
 
+impl ExternalExpert {
+    /// One query as the protocol writes it: `{"obs":...,"expert_obs":...}`.
+    fn query_line(&self, query: Query<'_>) -> String {
+        let encoding = self.options.encoding;
+        let expert_obs = encoding.write(query.expert_obs);
+        if self.options.send_obs {
+            format!(r#"{{"obs":{},"expert_obs":{expert_obs}}}"#, encoding.write(query.obs))
+        } else {
+            format!(r#"{{"expert_obs":{expert_obs}}}"#)
+        }
+    }
+
+    fn bad_reply(&self, line: &str, sent: &str, why: &str, expected: &str) -> ExpertError {
+        ExpertError::new(format!(
+            "expert `{}` replied `{}` to `{}`: {why}; expected one line like {expected} (the expert is still running)",
+            self.command(),
+            quote(line),
+            quote(sent)
+        ))
+    }
+}
+
+/// The actions of one batch reply, `{"actions": [2, 0, 1]}`, for `n` states, or why the line is
+/// not one.
+fn parse_batch_reply(line: &str, n: usize) -> Result<Vec<Action>, String> {
+    let value: serde_json::Value = serde_json::from_str(line).map_err(|e| format!("not JSON ({e})"))?;
+    let actions = value
+        .get("actions")
+        .and_then(serde_json::Value::as_array)
+        .ok_or("no `actions` list")?;
+    if actions.len() != n {
+        return Err(format!("{} actions for {n} states", actions.len()));
+    }
+    actions
+        .iter()
+        .enumerate()
+        .map(|(k, a)| {
+            parse_reply(&serde_json::json!({ "action": a }).to_string()).map_err(|why| format!("action {k}: {why}"))
+        })
+        .collect()
+}
+
 impl Expert for ExternalExpert {
     fn label(&mut self, query: Query<'_>) -> Result<Action, ExpertError> {
-        // Serialised as f32 (shortest round-trip digits), not widened to f64.
-        let values = |o: &il_core::Observation| serde_json::to_string(&o.to_vec()).expect("f32 vectors serialise");
-        let sent = format!(
-            r#"{{"obs":{},"expert_obs":{}}}"#,
-            values(query.obs),
-            values(query.expert_obs)
-        );
+        let sent = self.query_line(query);
         let line = self.process.ask(&sent).map_err(expert_error)?;
-        parse_reply(&line).map_err(|why| {
-            ExpertError::new(format!(
-                "expert `{}` replied `{}` to `{}`: {why}; expected one line like {{\"action\": 2}} or \
-                 {{\"action\": [0.1, -0.3]}} (the expert is still running)",
-                self.command(),
-                quote(&line),
-                quote(&sent)
-            ))
-        })
+        parse_reply(&line)
+            .map_err(|why| self.bad_reply(&line, &sent, &why, r#"{"action": 2} or {"action": [0.1, -0.3]}"#))
+    }
+
+    fn label_batch(&mut self, queries: &[Query<'_>], actions: &mut Vec<Action>) -> Result<(), ExpertError> {
+        if !self.options.batch || queries.len() < 2 {
+            for query in queries {
+                actions.push(self.label(*query)?);
+            }
+            return Ok(());
+        }
+        let lines: Vec<String> = queries.iter().map(|q| self.query_line(*q)).collect();
+        let sent = format!(r#"{{"batch":[{}]}}"#, lines.join(","));
+        let timeout = self.options.timeout.saturating_mul(queries.len() as u32);
+        let line = self.process.ask_within(&sent, timeout).map_err(expert_error)?;
+        let answers = parse_batch_reply(&line, queries.len()).map_err(|why| {
+            self.bad_reply(
+                &line,
+                &sent,
+                &why,
+                &format!(
+                    "{{\"actions\": [2, 0, ...]}} with one action for each of the {} states",
+                    queries.len()
+                ),
+            )
+        })?;
+        actions.extend(answers);
+        Ok(())
     }
 }
 
@@ -135,6 +230,7 @@ mod tests {
     fn fast() -> ExternalExpertOptions {
         ExternalExpertOptions {
             timeout: Duration::from_secs(5),
+            ..Default::default()
         }
     }
 
@@ -175,6 +271,94 @@ mod tests {
         }
     }
 
+    /// An expert in Python that answers each state with its decoded `expert_obs` (lists or
+    /// compact arrays) as a continuous action, in batches or one at a time, and writes what it
+    /// was sent to stderr.
+    const ECHO: &str = r#"
+import base64, json, struct, sys
+def values(v):
+    if isinstance(v, list):
+        return v
+    raw = base64.b64decode(v["b64"])
+    if v["dtype"] == "f32":
+        return list(struct.unpack("<%df" % (len(raw) // 4), raw))
+    return [b / v.get("divisor", 1) for b in raw]
+for line in sys.stdin:
+    q = json.loads(line)
+    print(sorted(q), file=sys.stderr, flush=True)
+    if "batch" in q:
+        out = {"actions": [values(s["expert_obs"]) for s in q["batch"]]}
+    else:
+        out = {"action": values(q["expert_obs"])}
+    print(json.dumps(out), flush=True)
+"#;
+
+    fn echo(batch: bool, encoding: Encoding, send_obs: bool) -> ExternalExpert {
+        let options = ExternalExpertOptions {
+            batch,
+            encoding,
+            send_obs,
+            ..fast()
+        };
+        ExternalExpert::spawn_program("python3", &["-c", ECHO], options).unwrap()
+    }
+
+    #[test]
+    fn compact_queries_carry_the_exact_values_of_vectors_and_frames() {
+        let vector = Observation::vector(vec![0.1, -3.5, 1e-40, f32::MAX]);
+        let frames =
+            Observation::stacked_frames(vec![vec![0u8, 7, 200, 255].into(), vec![1u8, 2, 3, 4].into()], 2, 2).unwrap();
+        for encoding in [Encoding::Lists, Encoding::Compact] {
+            let mut expert = echo(false, encoding, true);
+            for obs in [&vector, &frames] {
+                let got = expert.label(Query { obs, expert_obs: obs }).unwrap();
+                let got: Vec<u32> = got.as_continuous().unwrap().iter().map(|v| v.to_bits()).collect();
+                let want: Vec<u32> = obs.to_vec().iter().map(|v| v.to_bits()).collect();
+                assert_eq!(got, want, "{encoding:?}");
+            }
+        }
+        // Frames go as their bytes: 38 KB for an Atari stack of 4 x 84 x 84, not 300 KB.
+        let atari = Observation::stacked_frames(vec![vec![113u8; 84 * 84].into(); 4], 84, 84).unwrap();
+        let compact = Encoding::Compact.write(&atari).len();
+        let lists = Encoding::Lists.write(&atari).len();
+        assert!(compact < 38_000 && lists > 7 * compact, "{compact} vs {lists} bytes");
+    }
+
+    #[test]
+    fn a_batch_is_one_line_answered_by_one_line_of_actions() {
+        let states: Vec<Observation> = (0..5).map(|k| Observation::vector(vec![k as f32, 0.5])).collect();
+        let queries: Vec<Query<'_>> = states.iter().map(|o| Query { obs: o, expert_obs: o }).collect();
+        for batch in [true, false] {
+            let mut expert = echo(batch, Encoding::Compact, false);
+            let mut actions = vec![Action::Discrete(9)];
+            expert.label_batch(&queries, &mut actions).unwrap();
+            assert_eq!(actions[0], Action::Discrete(9), "label_batch appends");
+            let want: Vec<Action> = (0..5).map(|k| Action::Continuous(vec![k as f32, 0.5])).collect();
+            assert_eq!(actions[1..], want[..], "batch {batch}");
+        }
+    }
+
+    #[test]
+    fn a_bad_batch_reply_is_an_error_and_the_expert_stays_usable() {
+        let script = r#"read a; echo '{"actions": [1, 2]}'; read b; echo '{"actions": [1, "up", 0]}'; read c; echo '{"actions": [2, 1, 0]}'"#;
+        let options = ExternalExpertOptions { batch: true, ..fast() };
+        let mut expert = ExternalExpert::spawn(script, options).unwrap();
+        let states: Vec<Observation> = (0..3).map(|k| Observation::vector(vec![k as f32])).collect();
+        let queries: Vec<Query<'_>> = states.iter().map(|o| Query { obs: o, expert_obs: o }).collect();
+        let mut actions = Vec::new();
+        let err = expert.label_batch(&queries, &mut actions).unwrap_err().to_string();
+        assert!(err.contains("2 actions for 3 states"), "{err}");
+        assert!(
+            err.contains(r#"to `{"batch":[{"obs":[0.0],"expert_obs":[0.0]},"#),
+            "{err}"
+        );
+        let err = expert.label_batch(&queries, &mut actions).unwrap_err().to_string();
+        assert!(err.contains("action 1: `action` is neither"), "{err}");
+        assert!(actions.is_empty(), "nothing of a bad reply is kept");
+        expert.label_batch(&queries, &mut actions).unwrap();
+        assert_eq!(actions, [Action::Discrete(2), Action::Discrete(1), Action::Discrete(0)]);
+    }
+
     #[test]
     fn a_crash_is_reported_with_what_was_sent_and_stderr() {
         let script = "read line; echo '{\"action\": 1}'; read line; echo 'boom: segfault' >&2; exit 3";
@@ -213,6 +397,7 @@ mod tests {
     fn a_silent_expert_times_out() {
         let opts = ExternalExpertOptions {
             timeout: Duration::from_millis(200),
+            ..Default::default()
         };
         let mut expert = ExternalExpert::spawn("read line; sleep 30", opts).unwrap();
         let err = ask(&mut expert, vec![7.0]).unwrap_err().to_string();

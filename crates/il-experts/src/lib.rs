@@ -2,6 +2,8 @@
 
 mod counting;
 mod external;
+mod serve;
 
 pub use counting::{Counting, QueryCounter};
-pub use external::{ExternalExpert, ExternalExpertOptions};
+pub use external::{Encoding, ExternalExpert, ExternalExpertOptions};
+pub use serve::{ReceivedQuery, ReceivedState};

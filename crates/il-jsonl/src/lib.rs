@@ -9,6 +9,9 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+mod compact;
+pub use compact::{compact_f32, compact_u8, decode_compact};
+
 /// How many of the program's last stderr lines an error message quotes.
 const STDERR_LINES: usize = 5;
 /// How much of a line an error message quotes.
@@ -195,6 +198,12 @@ impl LineProcess {
     /// Writes `request` as one line and returns the program's one-line reply (without its line
     /// end). `request` must not contain a newline.
     pub fn ask(&mut self, request: &str) -> Result<String, ProcessError> {
+        self.ask_within(request, self.timeout)
+    }
+
+    /// [`ask`](Self::ask) with another limit for this one reply (a request that asks for many
+    /// answers at once, say).
+    pub fn ask_within(&mut self, request: &str, timeout: Duration) -> Result<String, ProcessError> {
         debug_assert!(!request.contains('\n'), "a request is one line");
         self.refuse_if_dead()?;
         if let Ok(Ok(extra)) = self.replies.try_recv() {
@@ -207,14 +216,14 @@ impl LineProcess {
         if let Err(e) = wrote {
             return Err(self.die(Dead::Exited(format!("stopped reading its stdin ({e})")), request));
         }
-        self.next_line(&format!("after it was sent `{}`", quote(request)), request)
+        self.next_line(&format!("after it was sent `{}`", quote(request)), request, timeout)
     }
 
     /// Waits for one line that no request asked for (a greeting the program writes when it
     /// starts). `waiting_for` says what the line should be, for the error if none comes.
     pub fn receive(&mut self, waiting_for: &str) -> Result<String, ProcessError> {
         self.refuse_if_dead()?;
-        self.next_line(&format!("while waiting for {waiting_for}"), waiting_for)
+        self.next_line(&format!("while waiting for {waiting_for}"), waiting_for, self.timeout)
     }
 
     fn refuse_if_dead(&self) -> Result<(), ProcessError> {
@@ -231,8 +240,8 @@ impl LineProcess {
     }
 
     /// The next line, within the timeout; `when` places a failure ("after it was sent ...").
-    fn next_line(&mut self, when: &str, sent: &str) -> Result<String, ProcessError> {
-        match self.replies.recv_timeout(self.timeout) {
+    fn next_line(&mut self, when: &str, sent: &str, timeout: Duration) -> Result<String, ProcessError> {
+        match self.replies.recv_timeout(timeout) {
             Ok(Ok(mut line)) => {
                 while line.ends_with('\n') || line.ends_with('\r') {
                     line.pop();
@@ -243,7 +252,7 @@ impl LineProcess {
             Err(RecvTimeoutError::Disconnected) => {
                 Err(self.die_when(Dead::Exited("exited without answering".into()), when, sent))
             }
-            Err(RecvTimeoutError::Timeout) => Err(self.die_when(Dead::TimedOut(self.timeout), when, sent)),
+            Err(RecvTimeoutError::Timeout) => Err(self.die_when(Dead::TimedOut(timeout), when, sent)),
         }
     }
 

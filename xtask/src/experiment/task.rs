@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use il_core::{ConfigError, Env, FieldPath, Space};
 use il_envs::{BoxedEnv, BoxedExpert, ExternalEnv, Task};
-use il_experts::{ExternalExpert, ExternalExpertOptions};
+use il_experts::{Encoding, ExternalExpert, ExternalExpertOptions};
 use serde::{Deserialize, Deserializer, Serialize};
 use serde_json::Value;
 
@@ -31,14 +31,36 @@ pub enum Source {
 }
 
 /// A program run through `sh -c`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Program {
     /// The command line, run from the directory `cargo xtask` runs in (the workspace root).
     pub cmd: String,
-    /// Seconds each reply may take (env default 30, its hello included; expert default 10).
+    /// Seconds each reply may take (env default 30, its hello included; expert default 10, per
+    /// state for a batch).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub timeout_s: Option<f64>,
+    /// Experts only: the states picked from one roll-out go in one line, `{"batch": [...]}`,
+    /// answered by `{"actions": [...]}` (default false: one line per state).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub batch: Option<bool>,
+    /// Experts only: `"lists"` (default) writes observations as lists of numbers, `"compact"`
+    /// as base64 arrays (`docs/EXTERNAL.md`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub encoding: Option<EncodingName>,
+    /// Experts only: whether queries carry `obs` besides `expert_obs` (default true).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub send_obs: Option<bool>,
+}
+
+/// The names of il-experts' [`Encoding`]s in a config.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EncodingName {
+    /// Lists of numbers.
+    Lists,
+    /// Base64 arrays.
+    Compact,
 }
 
 impl<'de> Deserialize<'de> for Source {
@@ -78,12 +100,48 @@ impl Program {
         }
         Ok(Duration::from_secs_f64(s))
     }
+
+    /// The options of an expert program.
+    fn expert_options(&self, at: &FieldPath) -> Result<ExternalExpertOptions, ConfigError> {
+        Ok(ExternalExpertOptions {
+            timeout: self.timeout(ExternalExpertOptions::default().timeout.as_secs_f64(), at)?,
+            batch: self.batch.unwrap_or(false),
+            encoding: match self.encoding.unwrap_or(EncodingName::Lists) {
+                EncodingName::Lists => Encoding::Lists,
+                EncodingName::Compact => Encoding::Compact,
+            },
+            send_obs: self.send_obs.unwrap_or(true),
+        })
+    }
+
+    /// Refuses the expert-only fields in an env program.
+    fn env_timeout(&self, at: &FieldPath) -> Result<Duration, ConfigError> {
+        let expert_only = [
+            ("batch", self.batch.is_some()),
+            ("encoding", self.encoding.is_some()),
+            ("send_obs", self.send_obs.is_some()),
+        ];
+        if let Some((field, _)) = expert_only.iter().find(|(_, given)| *given) {
+            return Err(at.field(field).error(
+                "(given)",
+                "is an expert program's option; an env program chooses how it writes its replies",
+            ));
+        }
+        self.timeout(ENV_TIMEOUT_S, at)
+    }
 }
 
 #[derive(Clone, Debug)]
 enum Maker {
     Task(&'static Task),
-    Program { cmd: String, timeout: Duration },
+    Env {
+        cmd: String,
+        timeout: Duration,
+    },
+    Expert {
+        cmd: String,
+        options: ExternalExpertOptions,
+    },
 }
 
 /// A checked env and expert: builds fresh ones for each run.
@@ -122,10 +180,10 @@ impl RunTask {
                 (Maker::Task(task), task.env())
             }
             Source::Program(p) => {
-                let timeout = p.timeout(ENV_TIMEOUT_S, &env_at)?;
+                let timeout = p.env_timeout(&env_at)?;
                 let built = ExternalEnv::spawn(&p.cmd, timeout)
                     .map_err(|e| env_at.field("cmd").error(format!("{:?}", p.cmd), e.to_string()))?;
-                let maker = Maker::Program {
+                let maker = Maker::Env {
                     cmd: p.cmd.clone(),
                     timeout,
                 };
@@ -135,7 +193,7 @@ impl RunTask {
         let expert_at = at.field("expert");
         let expert_maker = match (expert, &env_maker) {
             (None, Maker::Task(task)) => Maker::Task(task),
-            (None, Maker::Program { .. }) => {
+            (None, _) => {
                 return Err(expert_at.error(
                     "(none)",
                     "an external env has no built-in expert: give {\"cmd\": \"...\"} (a program speaking the \
@@ -146,8 +204,8 @@ impl RunTask {
                 built_in_expert_for(name, built.action_space())
                     .map_err(|why| expert_at.error(format!("{name:?}"), why))?,
             ),
-            (Some(Source::Program(p)), _) => Maker::Program {
-                timeout: p.timeout(ExternalExpertOptions::default().timeout.as_secs_f64(), &expert_at)?,
+            (Some(Source::Program(p)), _) => Maker::Expert {
+                options: p.expert_options(&expert_at)?,
                 cmd: p.cmd.clone(),
             },
         };
@@ -165,7 +223,7 @@ impl RunTask {
             .into_iter()
             .filter_map(|m| match m {
                 Maker::Task(task) => Some((task.name().to_string(), task.revision())),
-                Maker::Program { .. } => None,
+                Maker::Env { .. } | Maker::Expert { .. } => None,
             })
             .collect()
     }
@@ -174,7 +232,8 @@ impl RunTask {
     pub fn env(&self) -> anyhow::Result<BoxedEnv> {
         Ok(match &self.env {
             Maker::Task(task) => task.env(),
-            Maker::Program { cmd, timeout } => Box::new(ExternalEnv::spawn(cmd, *timeout)?),
+            Maker::Env { cmd, timeout } => Box::new(ExternalEnv::spawn(cmd, *timeout)?),
+            Maker::Expert { .. } => unreachable!("an expert program is never the env"),
         })
     }
 
@@ -182,9 +241,8 @@ impl RunTask {
     pub fn expert(&self) -> anyhow::Result<BoxedExpert> {
         Ok(match &self.expert {
             Maker::Task(task) => task.expert(),
-            Maker::Program { cmd, timeout } => {
-                Box::new(ExternalExpert::spawn(cmd, ExternalExpertOptions { timeout: *timeout })?)
-            }
+            Maker::Expert { cmd, options } => Box::new(ExternalExpert::spawn(cmd, options.clone())?),
+            Maker::Env { .. } => unreachable!("an env program is never the expert"),
         })
     }
 }
@@ -216,7 +274,10 @@ mod tests {
             p,
             Source::Program(Program {
                 cmd: "python3 env.py".into(),
-                timeout_s: Some(5.0)
+                timeout_s: Some(5.0),
+                batch: None,
+                encoding: None,
+                send_obs: None,
             })
         );
         assert_eq!(
@@ -245,6 +306,28 @@ mod tests {
         assert!(e.contains("`expert.timeout_s` = 0"), "{e}");
         let e = check(r#""point-mass""#, Some(r#"{"cmd": " "}"#)).unwrap_err();
         assert!(e.contains("`expert.cmd` = \" \": must not be empty"), "{e}");
+        let t = check(
+            r#""point-mass""#,
+            Some(r#"{"cmd": "x", "batch": true, "encoding": "compact", "send_obs": false, "timeout_s": 2}"#),
+        )
+        .unwrap();
+        let Maker::Expert { options, .. } = t.expert else {
+            panic!("{:?}", t.expert)
+        };
+        assert_eq!(
+            options,
+            ExternalExpertOptions {
+                timeout: Duration::from_secs(2),
+                batch: true,
+                encoding: Encoding::Compact,
+                send_obs: false
+            }
+        );
+        let e = source(r#"{"cmd": "x", "encoding": "base64"}"#).unwrap_err();
+        assert!(
+            e.contains("unknown variant `base64`, expected `lists` or `compact`"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -257,7 +340,17 @@ mod tests {
             "{e}"
         );
         let t = check(&env, Some(r#""point-mass""#)).unwrap();
-        assert!(matches!(t.env, Maker::Program { .. }));
+        assert!(matches!(t.env, Maker::Env { .. }));
+        let hello_with = |field: &str| {
+            let mut program = serde_json::json!({ "cmd": hello });
+            program[field] = serde_json::json!(true);
+            program.to_string()
+        };
+        let e = check(&hello_with("batch"), Some(r#""point-mass""#)).unwrap_err();
+        assert!(
+            e.contains("`env.batch` = (given): is an expert program's option"),
+            "{e}"
+        );
         let e = check(&env, Some(r#""point-mass-continuous""#)).unwrap_err();
         assert!(e.contains("the env's actions are Discrete { n: 4 }"), "{e}");
         let e = check(r#"{"cmd": "echo '{}'"}"#, Some(r#""point-mass""#)).unwrap_err();

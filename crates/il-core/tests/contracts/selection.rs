@@ -283,14 +283,22 @@ fn a_label_outside_the_action_space_is_counted_as_a_query_but_not_kept() {
     assert_eq!(run.labelled().len(), 2);
     assert_eq!(run.expert().calls.get(), 3);
     // While labelling the selection (the learner drives everything), call 2 labels pool state 1.
+    // The three picks go to the expert as one batch, so all three are answered (queries), and
+    // the two valid answers are kept.
     let (err, run) = failing_expert(BetaSchedule::Constant { beta: 0.0 }, 2, Ok(Action::Discrete(3)));
     assert_eq!(
         err.to_string(),
         "expert returned an invalid action during iteration 1, labelling pool state 1 (episode 0, step 1): \
          discrete action 3 is not in 0..3"
     );
-    assert_eq!(run.state().total_queries, 2);
-    assert_eq!(run.labelled().len(), 1);
+    assert_eq!(run.state().total_queries, 3);
+    assert_eq!(run.expert().calls.get(), 3);
+    assert_eq!(run.labelled().len(), 2);
+    assert_eq!(
+        run.labelled().actions().to_vec(),
+        [Action::Discrete(0), Action::Discrete(2)],
+        "pool states 0 and 2 (steps 0 and 2) labelled step % 3"
+    );
 }
 
 #[test]
