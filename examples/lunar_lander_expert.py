@@ -2,17 +2,21 @@
 """A tiny external expert for qe-dagger: Gymnasium's LunarLander heuristic over JSON lines.
 
 Reads one query per line on stdin, {"obs": [...], "expert_obs": [...]}, and answers one line on
-stdout, {"action": 2} (default, discrete) or {"action": [main, side]} (with --continuous).
-Standard library only. Arithmetic is rounded to float32 after every operation, as the original
+stdout, {"action": 2} (default, discrete) or {"action": [main, side]} (with --continuous);
+batches and compact arrays are read through python/qe_jsonl.py. Standard library only. Arithmetic is rounded to float32 after every operation, as the original
 evaluates the heuristic on a float32 array, so the answers match il-envs' LunarLanderHeuristic exactly.
 
     cargo xtask expert-eval --env lunar-lander --episodes 5 --seed 0 \
         --expert-cmd "python3 examples/lunar_lander_expert.py"
 """
 
-import json
+import os
 import struct
 import sys
+
+# python/qe_jsonl.py reads every form of query: one state or a batch, lists or compact arrays.
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python"))
+import qe_jsonl  # noqa: E402
 
 
 def f32(x):
@@ -45,15 +49,15 @@ def heuristic(s, continuous):
 
 def main():
     continuous = "--continuous" in sys.argv[1:]
-    for line in sys.stdin:
-        if not line.strip():
-            continue
-        query = json.loads(line)
-        s = query["expert_obs"]
-        if len(s) != 8:
-            print(f"expected 8 values in expert_obs, got {len(s)}", file=sys.stderr)
-            sys.exit(2)
-        sys.stdout.write(json.dumps({"action": heuristic(s, continuous)}) + "\n")
+    for query in qe_jsonl.queries(sys.stdin):
+        answers = []
+        for state in query.states:
+            s = state["expert_obs"]
+            if len(s) != 8:
+                print(f"expected 8 values in expert_obs, got {len(s)}", file=sys.stderr)
+                sys.exit(2)
+            answers.append(heuristic(s, continuous))
+        sys.stdout.write(qe_jsonl.answer(query, answers))
         sys.stdout.flush()
 
 

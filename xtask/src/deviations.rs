@@ -242,6 +242,9 @@ mod tests {
             quick: false,
             out: None,
             expert_cmd: None,
+            expert_batch: false,
+            expert_compact: false,
+            expert_timeout_s: None,
         })
         .unwrap()
     }
@@ -269,6 +272,9 @@ mod tests {
             quick: false,
             out: Some(std::env::temp_dir().join("qe-deviations-expert")),
             expert_cmd: Some("python3 my_expert.py".into()),
+            expert_batch: false,
+            expert_compact: false,
+            expert_timeout_s: None,
         })
         .unwrap();
         let d = of_figure(&p.figures[0], ProtocolName::Quick, 1).unwrap();

@@ -5,7 +5,9 @@ use std::path::PathBuf;
 
 use anyhow::bail;
 
-use crate::experiment::{CheckedFigure, Figure, Program, ProtocolName, RunConfig, Source, experiments_dir, figure_ids};
+use crate::experiment::{
+    CheckedFigure, EncodingName, Figure, Program, ProtocolName, RunConfig, Source, experiments_dir, figure_ids,
+};
 use crate::results::Results;
 
 /// The figures, seeds and settings of `reproduce-figures`.
@@ -33,6 +35,16 @@ pub struct PlanArgs {
     /// lists it among the deviations.
     #[arg(long)]
     pub expert_cmd: Option<String>,
+    /// With `--expert-cmd`: the states picked from one roll-out go to it in one line (the run
+    /// config's `"batch": true`).
+    #[arg(long, requires = "expert_cmd")]
+    pub expert_batch: bool,
+    /// With `--expert-cmd`: observations as base64 arrays (`"encoding": "compact"`).
+    #[arg(long, requires = "expert_cmd")]
+    pub expert_compact: bool,
+    /// With `--expert-cmd`: seconds each reply may take (default 10; per state for a batch).
+    #[arg(long, requires = "expert_cmd")]
+    pub expert_timeout_s: Option<f64>,
 }
 
 impl PlanArgs {
@@ -86,7 +98,10 @@ impl Plan {
         let expert = args.expert_cmd.as_ref().map(|cmd| {
             Source::Program(Program {
                 cmd: cmd.clone(),
-                ..Program::default()
+                timeout_s: args.expert_timeout_s,
+                batch: args.expert_batch.then_some(true),
+                encoding: args.expert_compact.then_some(EncodingName::Compact),
+                send_obs: None,
             })
         });
         let mut figures = Vec::new();
@@ -132,6 +147,9 @@ mod tests {
             quick: false,
             out: None,
             expert_cmd: None,
+            expert_batch: false,
+            expert_compact: false,
+            expert_timeout_s: None,
         }
     }
 

@@ -338,6 +338,9 @@ mod tests {
             quick: false,
             out: None,
             expert_cmd: None,
+            expert_batch: false,
+            expert_compact: false,
+            expert_timeout_s: None,
         })
         .unwrap()
     }

@@ -257,6 +257,21 @@ mod tests {
                 expert_obs: &obs,
             })
         };
+        // Batched and compact: the same answers.
+        let options = ExternalExpertOptions {
+            batch: true,
+            encoding: Encoding::Compact,
+            ..fast()
+        };
+        let mut batched = ExternalExpert::spawn_program("python3", &[&example_script()], options).unwrap();
+        let observations: Vec<Observation> = states.iter().map(|s| Observation::vector(s.clone())).collect();
+        let queries: Vec<Query<'_>> = observations.iter().map(|o| Query { obs: o, expert_obs: o }).collect();
+        let mut answers = Vec::new();
+        batched.label_batch(&queries, &mut answers).unwrap();
+        for (s, got) in states.iter().zip(&answers) {
+            let want = heuristic(il_envs::LunarLanderHeuristic::Discrete, s).unwrap();
+            assert_eq!(*got, want, "batched, compact: state {s:?}");
+        }
         for s in states {
             let want = heuristic(il_envs::LunarLanderHeuristic::Discrete, &s).unwrap();
             assert_eq!(ask(&mut discrete, s.clone()).unwrap(), want, "state {s:?}");

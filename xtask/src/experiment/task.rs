@@ -31,7 +31,7 @@ pub enum Source {
 }
 
 /// A program run through `sh -c`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Program {
     /// The command line, run from the directory `cargo xtask` runs in (the workspace root).
