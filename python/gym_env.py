@@ -19,7 +19,7 @@ protocol's reference.
 - `--render` makes the env with `render_mode="rgb_array"` and answers `{"op": "render"}` with its
   frame (`{"width": W, "height": H, "rgb": <compact u8 array>}`), for `cargo xtask render`.
 - `--compact` sends observations as compact arrays (`qe_jsonl.py`): the bytes of uint8 spaces
-  (Atari frames: 28 KB of pixels in 38 KB of base64 rather than about 100 KB of numbers), the
+  (a stack of four 84 x 84 frames: 38 KB of base64, 3 to 4 times less than as numbers), the
   float32 bytes of any other. The values are the same as without it.
 
 Non-finite values are sent as `null`, which qe-dagger refuses with an error naming the step and

@@ -332,11 +332,16 @@ for line in sys.stdin:
                 assert_eq!(got, want, "{encoding:?}");
             }
         }
-        // Frames go as their bytes: 38 KB for an Atari stack of 4 x 84 x 84, not 300 KB.
-        let atari = Observation::stacked_frames(vec![vec![113u8; 84 * 84].into(); 4], 84, 84).unwrap();
-        let compact = Encoding::Compact.write(&atari).len();
-        let lists = Encoding::Lists.write(&atari).len();
-        assert!(compact < 38_000 && lists > 7 * compact, "{compact} vs {lists} bytes");
+        // Frames go as their bytes: Invaders' stack of 4 x 84 x 84 frames is 37.7 KB this way.
+        let mut env = il_envs::task("invaders").unwrap().env();
+        let mut obs = il_core::Env::reset(&mut env, 3).unwrap().obs;
+        for _ in 0..40 {
+            obs = il_core::Env::step(&mut env, &Action::Discrete(1)).unwrap().obs;
+        }
+        let compact = Encoding::Compact.write(&obs).len();
+        let lists = Encoding::Lists.write(&obs).len();
+        eprintln!("an Invaders pixel observation: {compact} bytes compact, {lists} as lists");
+        assert!(compact < 37_700 && lists > 3 * compact, "{compact} vs {lists} bytes");
     }
 
     #[test]

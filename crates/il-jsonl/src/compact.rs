@@ -1,5 +1,5 @@
 //! Compact arrays: many values as base64 bytes in one JSON string, the form both protocols accept
-//! beside a plain list of numbers (an Atari frame stack is 38 KB this way, 300 KB as JSON floats).
+//! beside a plain list of numbers (an Invaders frame stack is 37.7 KB this way, 137 KB as numbers).
 //!
 //! Two forms, both exact:
 //!
