@@ -28,10 +28,11 @@ carries only the protocol.
 """
 
 import argparse
-import base64
 import json
 import math
 import sys
+
+import qe_jsonl
 
 PROTOCOL = 1
 
@@ -115,9 +116,9 @@ class Observations:
         if not self.compact:
             return [number(x) for x in flat.tolist()]
         if dtype == "u8":
-            return {"dtype": "u8", "b64": base64.b64encode(flat.astype(np.uint8).tobytes()).decode("ascii")}
+            return qe_jsonl.compact_bytes(flat.astype(np.uint8).tobytes(), "u8")
         # Non-finite values travel as they are; the Rust side refuses them with their index.
-        return {"dtype": "f32", "b64": base64.b64encode(flat.astype("<f4").tobytes()).decode("ascii")}
+        return qe_jsonl.compact_bytes(flat.astype("<f4").tobytes(), "f32")
 
     def reply(self, obs):
         out = {"obs": self.values(obs, self.keys, self.dtype)}
@@ -209,8 +210,8 @@ def main():
             frame = np.ascontiguousarray(env.render(), dtype=np.uint8)
             if frame.ndim != 3 or frame.shape[2] != 3:
                 fail(f"env.render() gave an array of shape {frame.shape}, not height x width x 3")
-            rgb = base64.b64encode(frame.tobytes()).decode("ascii")
-            send({"width": int(frame.shape[1]), "height": int(frame.shape[0]), "rgb": {"dtype": "u8", "b64": rgb}})
+            rgb = qe_jsonl.compact_bytes(frame.tobytes(), "u8")
+            send({"width": int(frame.shape[1]), "height": int(frame.shape[0]), "rgb": rgb})
         else:
             fail(f"unknown request {line.strip()!r}: expected op `reset` or `step`" + (" or `render`" if args.render else ""))
     env.close()

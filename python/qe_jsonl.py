@@ -5,7 +5,8 @@ An observation travels as a list of numbers or as a compact array (`docs/EXTERNA
     {"dtype": "f32", "b64": "..."}                  little-endian float32 values
     {"dtype": "u8", "b64": "...", "divisor": 255}   one byte per value, read as byte / divisor
 
-`values(v)` reads either form; `compact(values, dtype)` writes one; `queries(stdin)` reads the
+`values(v)` reads either form; `compact(values, dtype)` (or `compact_bytes(raw, dtype)` for
+numpy's bytes) writes one; `queries(stdin)` reads the
 expert protocol's query lines (one state, or a batch of states) and `answer(query, actions)`
 writes the reply line. `python/cartpole_expert.py` and `python/sb3_expert.py` use them.
 """
@@ -42,6 +43,12 @@ def compact(xs, dtype="f32"):
         raw = bytes(int(x) for x in xs)
     else:
         raise ValueError(f"dtype {dtype!r}: must be f32 or u8")
+    return compact_bytes(raw, dtype)
+
+
+def compact_bytes(raw, dtype):
+    """A compact array of values already laid out as `raw` bytes: little-endian float32 for "f32",
+    one byte each for "u8" (numpy's `astype("<f4").tobytes()` or `astype(np.uint8).tobytes()`)."""
     return {"dtype": dtype, "b64": base64.b64encode(raw).decode("ascii")}
 
 

@@ -267,7 +267,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         pictures,
     };
     let mut person: Box<dyn Person> = match &args.web {
-        Some(address) => Box::new(web::Page::serve(address, &args.prompts)?),
+        Some(address) => Box::new(web::Page::serve(address, &args.prompts, &task)?),
         None => Box::new(Terminal::new(args.answers.clone(), args.prompts.clone())),
     };
     let mut cache = read_cache(&args.cache)?;

@@ -5,9 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::bail;
 
-use crate::experiment::{
-    CheckedFigure, EncodingName, Figure, Program, ProtocolName, RunConfig, Source, experiments_dir, figure_ids,
-};
+use crate::experiment::{CheckedFigure, Figure, Program, ProtocolName, RunConfig, Source, experiments_dir, figure_ids};
 use crate::results::Results;
 
 /// The figures, seeds and settings of `reproduce-figures`.
@@ -100,7 +98,7 @@ impl Plan {
                 cmd: cmd.clone(),
                 timeout_s: args.expert_timeout_s,
                 batch: args.expert_batch.then_some(true),
-                encoding: args.expert_compact.then_some(EncodingName::Compact),
+                encoding: args.expert_compact.then_some(il_experts::Encoding::Compact),
                 send_obs: None,
             })
         });

@@ -40,8 +40,10 @@ impl Default for ExternalExpertOptions {
     }
 }
 
-/// How an observation is written in a query.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+/// How an observation is written in a query; in a run config's expert, `"encoding": "lists"` or
+/// `"compact"`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Encoding {
     /// A list of numbers, `[0.01, 1.4, ...]`, each the shortest text that reads back as the same
     /// f32.
@@ -91,16 +93,17 @@ fn expert_error(e: ProcessError) -> ExpertError {
 /// turned into an infinity).
 fn parse_reply(line: &str) -> Result<Action, String> {
     let value: serde_json::Value = serde_json::from_str(line).map_err(|e| format!("not JSON ({e})"))?;
-    let action = value.get("action").ok_or("no `action` field")?;
-    let action = serde_json::from_value::<Action>(action.clone())
+    parse_action(value.get("action").ok_or("no `action` field")?)
+}
+
+/// One reply's `action` value: an index, or a list of numbers that fit an f32.
+fn parse_action(value: &serde_json::Value) -> Result<Action, String> {
+    let action = serde_json::from_value::<Action>(value.clone())
         .map_err(|_| "`action` is neither a non-negative integer nor a list of numbers".to_string())?;
     if let Action::Continuous(v) = &action
         && let Some(i) = v.iter().position(|x| !x.is_finite())
     {
-        return Err(format!(
-            "`action` value {i} ({}) does not fit an f32",
-            value["action"][i]
-        ));
+        return Err(format!("`action` value {i} ({}) does not fit an f32", value[i]));
     }
     Ok(action)
 }
@@ -133,12 +136,8 @@ impl ExternalExpert {
     /// One query as the protocol writes it: `{"obs":...,"expert_obs":...}`.
     fn query_line(&self, query: Query<'_>) -> String {
         let encoding = self.options.encoding;
-        let expert_obs = encoding.write(query.expert_obs);
-        if self.options.send_obs {
-            format!(r#"{{"obs":{},"expert_obs":{expert_obs}}}"#, encoding.write(query.obs))
-        } else {
-            format!(r#"{{"expert_obs":{expert_obs}}}"#)
-        }
+        let obs = self.options.send_obs.then(|| encoding.write(query.obs));
+        state_line(obs.as_deref(), &encoding.write(query.expert_obs))
     }
 
     fn bad_reply(&self, line: &str, sent: &str, why: &str, expected: &str) -> ExpertError {
@@ -148,6 +147,16 @@ impl ExternalExpert {
             quote(line),
             quote(sent)
         ))
+    }
+}
+
+/// One state's query line from its written values: `{"obs":...,"expert_obs":...}`, or
+/// `{"expert_obs":...}` without `obs`. [`ReceivedState::canonical_line`](crate::ReceivedState::canonical_line)
+/// writes the same text, so a cache keyed by it matches what an expert was sent with lists.
+pub(crate) fn state_line(obs: Option<&str>, expert_obs: &str) -> String {
+    match obs {
+        Some(obs) => format!(r#"{{"obs":{obs},"expert_obs":{expert_obs}}}"#),
+        None => format!(r#"{{"expert_obs":{expert_obs}}}"#),
     }
 }
 
@@ -165,9 +174,7 @@ fn parse_batch_reply(line: &str, n: usize) -> Result<Vec<Action>, String> {
     actions
         .iter()
         .enumerate()
-        .map(|(k, a)| {
-            parse_reply(&serde_json::json!({ "action": a }).to_string()).map_err(|why| format!("action {k}: {why}"))
-        })
+        .map(|(k, a)| parse_action(a).map_err(|why| format!("action {k}: {why}")))
         .collect()
 }
 

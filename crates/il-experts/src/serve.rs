@@ -19,10 +19,7 @@ impl ReceivedState {
     /// sent, so a cache of answers can be keyed by it.
     pub fn canonical_line(&self) -> String {
         let list = |v: &[f32]| serde_json::to_string(v).expect("f32 vectors serialise");
-        match &self.obs {
-            Some(obs) => format!(r#"{{"obs":{},"expert_obs":{}}}"#, list(obs), list(&self.expert_obs)),
-            None => format!(r#"{{"expert_obs":{}}}"#, list(&self.expert_obs)),
-        }
+        crate::external::state_line(self.obs.as_deref().map(list).as_deref(), &list(&self.expert_obs))
     }
 }
 

@@ -17,7 +17,7 @@ mod task;
 pub use figure::{CheckedFigure, Figure, FinalOrder, Level, Metric, Panel, ThesisValue, Threshold, XAxis, figure_ids};
 pub use protocol::{ProtocolConfig, ProtocolName, Protocols};
 pub use run::{CheckedRun, RunConfig};
-pub use task::{ENV_TIMEOUT_S, EncodingName, FIRST_REVISION, Program, Source, built_in_expert_for};
+pub use task::{ENV_TIMEOUT_S, FIRST_REVISION, Program, Source, built_in_expert_for};
 
 /// The folder of the experiment files.
 pub fn experiments_dir() -> std::path::PathBuf {

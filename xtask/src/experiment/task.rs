@@ -47,20 +47,10 @@ pub struct Program {
     /// Experts only: `"lists"` (default) writes observations as lists of numbers, `"compact"`
     /// as base64 arrays (`docs/EXTERNAL.md`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub encoding: Option<EncodingName>,
+    pub encoding: Option<Encoding>,
     /// Experts only: whether queries carry `obs` besides `expert_obs` (default true).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub send_obs: Option<bool>,
-}
-
-/// The names of il-experts' [`Encoding`]s in a config.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum EncodingName {
-    /// Lists of numbers.
-    Lists,
-    /// Base64 arrays.
-    Compact,
 }
 
 impl<'de> Deserialize<'de> for Source {
@@ -106,10 +96,7 @@ impl Program {
         Ok(ExternalExpertOptions {
             timeout: self.timeout(ExternalExpertOptions::default().timeout.as_secs_f64(), at)?,
             batch: self.batch.unwrap_or(false),
-            encoding: match self.encoding.unwrap_or(EncodingName::Lists) {
-                EncodingName::Lists => Encoding::Lists,
-                EncodingName::Compact => Encoding::Compact,
-            },
+            encoding: self.encoding.unwrap_or_default(),
             send_obs: self.send_obs.unwrap_or(true),
         })
     }
@@ -131,14 +118,18 @@ impl Program {
     }
 }
 
+/// Where a run's env comes from.
 #[derive(Clone, Debug)]
-enum Maker {
+enum EnvMaker {
     Task(&'static Task),
-    Env {
-        cmd: String,
-        timeout: Duration,
-    },
-    Expert {
+    Program { cmd: String, timeout: Duration },
+}
+
+/// Where a run's expert comes from.
+#[derive(Clone, Debug)]
+enum ExpertMaker {
+    Task(&'static Task),
+    Program {
         cmd: String,
         options: ExternalExpertOptions,
     },
@@ -147,8 +138,8 @@ enum Maker {
 /// A checked env and expert: builds fresh ones for each run.
 #[derive(Clone, Debug)]
 pub struct RunTask {
-    env: Maker,
-    expert: Maker,
+    env: EnvMaker,
+    expert: ExpertMaker,
 }
 
 fn task_at(name: &str, at: &FieldPath) -> Result<&'static Task, ConfigError> {
@@ -177,13 +168,13 @@ impl RunTask {
         let (env_maker, built) = match env {
             Source::Task(name) => {
                 let task = task_at(name, &env_at)?;
-                (Maker::Task(task), task.env())
+                (EnvMaker::Task(task), task.env())
             }
             Source::Program(p) => {
                 let timeout = p.env_timeout(&env_at)?;
                 let built = ExternalEnv::spawn(&p.cmd, timeout)
                     .map_err(|e| env_at.field("cmd").error(format!("{:?}", p.cmd), e.to_string()))?;
-                let maker = Maker::Env {
+                let maker = EnvMaker::Program {
                     cmd: p.cmd.clone(),
                     timeout,
                 };
@@ -192,19 +183,19 @@ impl RunTask {
         };
         let expert_at = at.field("expert");
         let expert_maker = match (expert, &env_maker) {
-            (None, Maker::Task(task)) => Maker::Task(task),
-            (None, _) => {
+            (None, EnvMaker::Task(task)) => ExpertMaker::Task(task),
+            (None, EnvMaker::Program { .. }) => {
                 return Err(expert_at.error(
                     "(none)",
                     "an external env has no built-in expert: give {\"cmd\": \"...\"} (a program speaking the \
                      expert protocol) or the name of a task whose built-in expert fits the env",
                 ));
             }
-            (Some(Source::Task(name)), _) => Maker::Task(
+            (Some(Source::Task(name)), _) => ExpertMaker::Task(
                 built_in_expert_for(name, built.action_space())
                     .map_err(|why| expert_at.error(format!("{name:?}"), why))?,
             ),
-            (Some(Source::Program(p)), _) => Maker::Expert {
+            (Some(Source::Program(p)), _) => ExpertMaker::Program {
                 options: p.expert_options(&expert_at)?,
                 cmd: p.cmd.clone(),
             },
@@ -219,30 +210,34 @@ impl RunTask {
     /// The revision of each registered task this run's env and expert come from (empty for
     /// external programs, whose changes this build cannot see).
     pub fn revisions(&self) -> BTreeMap<String, u32> {
-        [&self.env, &self.expert]
+        let env = match &self.env {
+            EnvMaker::Task(task) => Some(*task),
+            EnvMaker::Program { .. } => None,
+        };
+        let expert = match &self.expert {
+            ExpertMaker::Task(task) => Some(*task),
+            ExpertMaker::Program { .. } => None,
+        };
+        [env, expert]
             .into_iter()
-            .filter_map(|m| match m {
-                Maker::Task(task) => Some((task.name().to_string(), task.revision())),
-                Maker::Env { .. } | Maker::Expert { .. } => None,
-            })
+            .flatten()
+            .map(|task| (task.name().to_string(), task.revision()))
             .collect()
     }
 
     /// A fresh env (an external one is a new process).
     pub fn env(&self) -> anyhow::Result<BoxedEnv> {
         Ok(match &self.env {
-            Maker::Task(task) => task.env(),
-            Maker::Env { cmd, timeout } => Box::new(ExternalEnv::spawn(cmd, *timeout)?),
-            Maker::Expert { .. } => unreachable!("an expert program is never the env"),
+            EnvMaker::Task(task) => task.env(),
+            EnvMaker::Program { cmd, timeout } => Box::new(ExternalEnv::spawn(cmd, *timeout)?),
         })
     }
 
     /// A fresh expert (an external one is a new process).
     pub fn expert(&self) -> anyhow::Result<BoxedExpert> {
         Ok(match &self.expert {
-            Maker::Task(task) => task.expert(),
-            Maker::Expert { cmd, options } => Box::new(ExternalExpert::spawn(cmd, options.clone())?),
-            Maker::Env { .. } => unreachable!("an env program is never the expert"),
+            ExpertMaker::Task(task) => task.expert(),
+            ExpertMaker::Program { cmd, options } => Box::new(ExternalExpert::spawn(cmd, options.clone())?),
         })
     }
 }
@@ -294,7 +289,7 @@ mod tests {
     #[test]
     fn a_built_in_task_brings_its_expert_and_another_tasks_expert_must_fit_its_actions() {
         let t = check(r#""point-mass""#, None).unwrap();
-        assert!(matches!(t.expert, Maker::Task(task) if task.name() == "point-mass"));
+        assert!(matches!(t.expert, ExpertMaker::Task(task) if task.name() == "point-mass"));
         let e = check(r#""point-mass""#, Some(r#""point-mass-continuous""#)).unwrap_err();
         assert!(
             e.contains("`expert` = \"point-mass-continuous\": its built-in expert acts in Box"),
@@ -311,7 +306,7 @@ mod tests {
             Some(r#"{"cmd": "x", "batch": true, "encoding": "compact", "send_obs": false, "timeout_s": 2}"#),
         )
         .unwrap();
-        let Maker::Expert { options, .. } = t.expert else {
+        let ExpertMaker::Program { options, .. } = t.expert else {
             panic!("{:?}", t.expert)
         };
         assert_eq!(
@@ -340,7 +335,7 @@ mod tests {
             "{e}"
         );
         let t = check(&env, Some(r#""point-mass""#)).unwrap();
-        assert!(matches!(t.env, Maker::Env { .. }));
+        assert!(matches!(t.env, EnvMaker::Program { .. }));
         let hello_with = |field: &str| {
             let mut program = serde_json::json!({ "cmd": hello });
             program[field] = serde_json::json!(true);

@@ -25,10 +25,9 @@ struct Waiting {
 }
 
 /// What the page shows, shared with the server thread.
-#[derive(Default)]
 struct Shown {
     waiting: Vec<Waiting>,
-    space: Option<Space>,
+    space: Space,
     names: Option<&'static [&'static str]>,
     env: String,
 }
@@ -40,9 +39,9 @@ pub(super) struct Page {
 }
 
 impl Page {
-    /// Starts serving at `address` and writes the page's address to `prompts` (if it opens) and
-    /// to stderr.
-    pub(super) fn serve(address: &str, prompts: &Path) -> anyhow::Result<Page> {
+    /// Starts serving `task`'s states at `address` and writes the page's address to `prompts`
+    /// (if it opens) and to stderr.
+    pub(super) fn serve(address: &str, prompts: &Path, task: &Task) -> anyhow::Result<Page> {
         let listener = TcpListener::bind(address).with_context(|| format!("--web {address}: cannot listen there"))?;
         let url = format!("http://{}/", listener.local_addr()?);
         let line = format!("human-expert: the states to label are at {url}\n");
@@ -51,7 +50,12 @@ impl Page {
             // Best effort: the address is on stderr too.
             let _ = f.write_all(line.as_bytes());
         }
-        let shown = Arc::new(Mutex::new(Shown::default()));
+        let shown = Arc::new(Mutex::new(Shown {
+            waiting: Vec::new(),
+            space: task.space.clone(),
+            names: task.names,
+            env: task.env.clone(),
+        }));
         let (tx, answers) = channel();
         let served = shown.clone();
         std::thread::spawn(move || {
@@ -67,15 +71,12 @@ impl Page {
 impl Person for Page {
     fn answer(
         &mut self,
-        task: &Task,
+        _task: &Task,
         asked: &[Asked],
         answered: &mut dyn FnMut(usize, Action) -> anyhow::Result<()>,
     ) -> anyhow::Result<()> {
         {
             let mut shown = lock(&self.shown);
-            shown.space = Some(task.space.clone());
-            shown.names = task.names;
-            shown.env = task.env.clone();
             shown.waiting = asked
                 .iter()
                 .map(|a| Waiting {
@@ -157,11 +158,10 @@ fn respond(mut stream: TcpStream, shown: &Mutex<Shown>, answers: &Sender<(usize,
                 .and_then(|(_, v)| v.parse::<usize>().ok());
             let text = form.iter().find(|(k, _)| k == "action").map_or("", |(_, v)| v.as_str());
             let mut shown = lock(shown);
-            let (space, names) = (shown.space.clone(), shown.names);
-            if let (Some(n), Some(space)) = (n, space)
+            if let Some(n) = n
                 && let Some(k) = shown.waiting.iter().position(|w| w.n == n)
             {
-                match parse_answer(text, &space, names) {
+                match parse_answer(text, &shown.space, shown.names) {
                     Ok(action) => {
                         shown.waiting.remove(k);
                         // The receiver lives as long as the process.
@@ -251,7 +251,7 @@ fn page(shown: &Shown) -> String {
             if shown.waiting.len() == 1 { "" } else { "s" },
             escape(&shown.env)
         ));
-        let space = shown.space.as_ref().expect("set with the waiting states");
+        let space = &shown.space;
         for w in &shown.waiting {
             html.push_str(&format!("<div class=\"state\"><h2>query {}</h2>", w.n));
             match &w.picture {
