@@ -1,4 +1,4 @@
-"""LunarLander side by side: Gymnasium 1.4 (Box2D 2.3) against qe-dagger's rapier2d port, from the same random draws.
+"""LunarLander side by side: Gymnasium 1.4 (Box2D 2.3) against qe-dagger's port (its own Box2D-style solver), from the same random draws.
 
 For every seed and variant (discrete, continuous) this records one Gymnasium episode of its own
 heuristic, with every value its `np_random.uniform` returned (terrain, initial push, engine
@@ -159,7 +159,7 @@ def markdown(results):
         lines += [
             f"### LunarLander, {variant}: the heuristic, {g['episodes']} seeds (closed loop)",
             "",
-            "| | Gymnasium 1.4 (Box2D 2.3) | ours (rapier2d) | difference |",
+            "| | Gymnasium 1.4 (Box2D 2.3) | ours | difference |",
             "| --- | --- | --- | --- |",
             f"| mean return | {g['mean_return']:.1f} | {o['mean_return']:.1f} | {o['mean_return'] - g['mean_return']:+.1f} |",
             f"| median return | {g['median_return']:.1f} | {o['median_return']:.1f} | {o['median_return'] - g['median_return']:+.1f} |",

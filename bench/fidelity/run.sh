@@ -13,10 +13,8 @@ episodes="${EPISODES:-1000}"
 cargo build -q -p il-envs --example lunar_replay
 replay='["cargo", "run", "-q", "-p", "il-envs", "--example", "lunar_replay", "--"]'
 sweep='[
-  ["4 substeps, 1 PGS iteration, contacts 60 Hz, damping ratio 1 (the previous default)", ["--contact-frequency", "60", "--contact-damping-ratio", "1"]],
-  ["4 substeps, 1 PGS iteration, contacts 30 Hz, damping ratio 1", ["--contact-frequency", "30", "--contact-damping-ratio", "1"]],
-  ["1 substep, 10 PGS iterations (Box2D'"'"'s one integration step), contacts 45 Hz, damping ratio 2", ["--substeps", "1", "--pgs-iterations", "10"]],
-  ["8 substeps, 1 PGS iteration, contacts 45 Hz, damping ratio 2", ["--substeps", "8"]]
+  ["all 180 velocity iterations, as Box2D (velocity tolerance 0)", ["--velocity-tolerance", "0"]],
+  ["velocity tolerance 1e-5 N s", ["--velocity-tolerance", "1e-5"]]
 ]'
 tables="$(mktemp)"
 fetch="$(mktemp)"
@@ -49,28 +47,22 @@ HEADER
   cat <<'FOOTER'
 ## What our port does to match Box2D, and what remains
 
-Matched (see `crates/il-envs/README.md` and `crates/il-envs/src/lunar_lander/`):
-- **The reset step.** Box2D's reset step pulls the legs, created 0.63 m from their joints, into
-  place and leaves the lander with a velocity and spin that depend on the push; that state is
-  exactly affine in the push, fitted by `bench/fidelity/reset_fit.py` and used as our starting
-  state, so the first observation (and with it the shaping baseline of every return) is the
-  original's.
-- **Velocities as observed.** Rapier reports a multibody's body velocities from before its last
-  substep; ours read them from the multibody itself (the reset observation showed 75 % of the
-  push before).
-- **The lander turns about its centre of mass** (rapier turned a multibody root about its origin)
-  and **nothing is damped** (rapier damps multibody joints by default; Box2D damps none).
-- **Leg flags per contact event**, Box2D's listener rule with its contact-list order
-  (`lunar_lander/contacts.rs`).
-- **Solver settings** chosen on the sweep above: 45 Hz, damping ratio 2 settles like Box2D's
-  rigid contacts (steps from both legs down to rest).
+Our port solves the scene with Box2D 2.3's own algorithms (see `crates/il-envs/README.md` and
+`crates/il-envs/src/lunar_lander/`): sequential impulses with warm starting and the block solver,
+the revolute joint's motor and limits, edge-polygon manifolds with Box2D's skins and feature ids,
+position correction, the sleep rule and the time-of-impact pass, in f32, with the original's 180
+velocity and 60 position iterations. Its one addition, the velocity iterations ending once the
+impulses change by at most 1e-6 N s, is compared above with Box2D's full 180. The reset step's
+outcome (the legs pulled in from 0.63 m, the push's velocity and spin) is exactly affine in the
+push, fitted by `bench/fidelity/reset_fit.py` and used as our starting state, so the first
+observation (and with it the shaping baseline of every return) is the original's. Leg flags
+follow Box2D's contact listener with its contact-list order (`lunar_lander/contacts.rs`).
 
-Remaining (see the tables): rapier integrates gravity over 4 substeps where Box2D takes one
-Euler step (about 1.5 mm higher per step in free fall; one substep matches the descent better
-but does not settle the contacts), the engines push over the substeps where Box2D applies an
-impulse at the start of the step, and touchdowns differ (soft contacts, no polygon skin, the
-motor target's fade at the leg limits), which shows as more crashes on the rough-terrain
-landings of the discrete heuristic.
+Remaining (see the tables): the descent of a seed agrees to a few millimetres for about 130 steps
+before the two part (f32 operations in another order, the reset fit); touchdowns and the timing
+of the leg flags around them differ on about a fifth of those steps; the discrete heuristic's
+episodes end a little sooner, mostly through fewer time-outs, which are landers resting on the
+pad with both flags lost (the heuristic keeps hopping them).
 
 ## Fetch
 

@@ -2,8 +2,8 @@
 //!
 //! `cargo run -p il-envs --example lunar_replay [-- OPTIONS] < episodes.jsonl > replays.jsonl`
 //!
-//! The options `--substeps N`, `--pgs-iterations N`, `--contact-frequency HZ` and
-//! `--contact-damping-ratio R` replace those of the default solver settings, to compare them.
+//! The options `--velocity-iterations N`, `--position-iterations N` and `--velocity-tolerance T`
+//! replace those of the default solver settings, to compare them.
 //!
 //! Each input line is one episode recorded on Gymnasium: `{"continuous": bool, "draws": [...],
 //! "actions": [...]}`, where `draws` are the values of the original's `np_random.uniform` calls
@@ -36,10 +36,9 @@ fn run() -> Result<(), String> {
         let value = args.next().ok_or(format!("{flag} needs a value"))?;
         let bad = || format!("{flag} {value}: not a number of the right kind");
         match flag.as_str() {
-            "--substeps" => settings.substeps = value.parse().map_err(|_| bad())?,
-            "--pgs-iterations" => settings.pgs_iterations = value.parse().map_err(|_| bad())?,
-            "--contact-frequency" => settings.contact_frequency = value.parse().map_err(|_| bad())?,
-            "--contact-damping-ratio" => settings.contact_damping_ratio = value.parse().map_err(|_| bad())?,
+            "--velocity-iterations" => settings.velocity_iterations = value.parse().map_err(|_| bad())?,
+            "--position-iterations" => settings.position_iterations = value.parse().map_err(|_| bad())?,
+            "--velocity-tolerance" => settings.velocity_tolerance = value.parse().map_err(|_| bad())?,
             _ => return Err(format!("unknown option {flag}")),
         }
     }

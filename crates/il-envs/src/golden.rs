@@ -89,8 +89,8 @@ fn golden_expert_hashes() {
     let golden: [(&str, u32, u64); 9] = [
         ("point-mass", 1, 0xd21f_045c_24f8_43d9u64),
         ("point-mass-continuous", 1, 0x531f_7caa_2076_8cee),
-        ("lunar-lander", 2, 0x9239_5fb0_fbe0_37f0),
-        ("lunar-lander-continuous", 2, 0xee1c_92b9_77e2_7df6),
+        ("lunar-lander", 3, 0x6c9c_630d_8f0a_a162),
+        ("lunar-lander-continuous", 3, 0xf096_1ae5_33ee_4ecd),
         ("fetch-reach", 2, 0xd8dd_296f_e6c1_3983),
         ("fetch-push", 2, 0x9901_5a45_7648_413b),
         ("fetch-pick-and-place", 2, 0x3c1c_a574_d5d2_d30e),

@@ -39,7 +39,7 @@
 //! Each env family is an additive feature; all are on by default, and `point-mass` is always
 //! compiled. A task whose feature is off is not in [`tasks`], and [`task`] names the feature to
 //! enable.
-//! - `lunar-lander`: `LunarLander`, `LunarLanderHeuristic` and their settings (pulls in rapier2d).
+//! - `lunar-lander`: `LunarLander`, `LunarLanderHeuristic` and their settings (no extra dependency).
 //! - `fetch`: `FetchEnv`, `FetchTask`, `FetchExpert` (pulls in rapier3d).
 //! - `invaders`: `Invaders`, `InvadersState`, `InvadersExpert`.
 

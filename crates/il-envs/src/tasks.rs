@@ -112,8 +112,8 @@ static TASKS: [Task; 9] = [
     },
     Task {
         name: "lunar-lander",
-        revision: 2,
-        summary: "Gymnasium's LunarLander-v3 on rapier2d, 4 discrete actions",
+        revision: 3,
+        summary: "Gymnasium's LunarLander-v3 on a Box2D-style solver, 4 discrete actions",
         expert_summary: "Gymnasium's LunarLander heuristic, discrete",
         feature: Some("lunar-lander"),
         makers: makers!(
@@ -124,8 +124,8 @@ static TASKS: [Task; 9] = [
     },
     Task {
         name: "lunar-lander-continuous",
-        revision: 2,
-        summary: "Gymnasium's LunarLander-v3 (continuous=True) on rapier2d, 2 continuous actions",
+        revision: 3,
+        summary: "Gymnasium's LunarLander-v3 (continuous=True) on a Box2D-style solver, 2 continuous actions",
         expert_summary: "Gymnasium's LunarLander heuristic, continuous",
         feature: Some("lunar-lander"),
         makers: makers!(

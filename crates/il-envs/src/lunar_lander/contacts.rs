@@ -34,6 +34,7 @@ pub(super) struct Bounds {
 
 impl Bounds {
     /// The box of a segment grown by `radius` (a Box2D edge's AABB with its skin).
+    #[cfg(test)]
     pub fn of_segment(a: [f32; 2], b: [f32; 2], radius: f32) -> Self {
         Bounds {
             lo: [a[0].min(b[0]) - radius, a[1].min(b[1]) - radius],
@@ -141,6 +142,20 @@ impl LegContacts {
             }
             contact.touching = touching[e];
         }
+        self.flag
+    }
+
+    /// An event of one contact outside `step`'s visits (Box2D's time-of-impact pass updates
+    /// the contacts it moves as it goes): the flag follows it. Returns the flag.
+    pub fn event(&mut self, edge: usize, touching: bool, step: u64) -> bool {
+        let contact = self.contacts[edge].get_or_insert(Contact {
+            made: step,
+            touching: false,
+        });
+        if contact.touching != touching {
+            self.flag = touching;
+        }
+        contact.touching = touching;
         self.flag
     }
 

@@ -174,7 +174,14 @@ mod tests {
             assert!(ep.terminated, "seed {seed}");
             let state = env.lander_state().unwrap();
             assert!(state.asleep && !state.game_over, "seed {seed}: {state:?}");
-            assert_eq!(state.leg_contact, [true, true], "seed {seed}");
+            // Both legs stand on the ground. Their flags are the contact listener's (see
+            // `contacts`): a leg that slid onto a newer edge rests without its flag, as in Box2D.
+            let w = env.world.as_ref().unwrap();
+            for leg in super::super::physics::LEGS {
+                let touching = (0..super::super::contacts::EDGES).any(|e| w.sim.touching(leg, e));
+                assert!(touching, "seed {seed}: leg {leg} is off the ground");
+            }
+            assert!(state.leg_contact.contains(&true), "seed {seed}: {state:?}");
             // Resting off the pad also ends the episode with +100, as in the original; the
             // heuristic aims for the pad and mostly gets there.
             if (8.0..=12.0).contains(&state.position[0]) {

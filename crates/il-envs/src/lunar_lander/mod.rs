@@ -1,24 +1,27 @@
-//! LunarLander: Gymnasium's LunarLander-v3 ported onto rapier2d, discrete and continuous.
+//! LunarLander: Gymnasium's LunarLander-v3, discrete and continuous, on a Box2D-style solver of its own.
 //!
 //! The facts of the port (constants, terrain, bodies, engines, observation, reward, termination)
-//! follow `docs/specs/lunar_lander.md`; the solver settings chosen toward Box2D's behaviour are
-//! in [`SolverSettings`] and the crate README. The rapier world is built and stepped in
-//! `physics`; the built-in expert is in `heuristic`.
+//! follow `docs/specs/lunar_lander.md`. The physics is Box2D 2.3's algorithm for this one scene
+//! (`solver`, `collide`; its iteration counts in [`SolverSettings`]); the world is built and
+//! stepped in `physics`, the legs' contact flags kept in `contacts`; the built-in expert is in
+//! `heuristic`.
 
+mod collide;
 mod contacts;
 mod heuristic;
+mod joint;
 mod physics;
 mod render;
+mod shapes;
+mod solver;
 #[cfg(test)]
 mod tests;
+mod toi;
 
 pub use heuristic::LunarLanderHeuristic;
 
 use il_core::rand::{RngExt, SeedableRng};
 use il_core::{Action, Env, EnvError, Observation, Reset, SeededRng, Space, Step};
-use rapier2d::prelude::*;
-
-use physics::TIME_TO_SLEEP;
 pub(crate) use render::draw_observation;
 
 /// Physics steps per second (one physics step per env step).
@@ -66,36 +69,29 @@ pub(crate) const HELIPAD_X2: f64 = 12.0;
 /// Time limit in agent steps (the reset's internal step is not counted).
 pub(crate) const MAX_STEPS: usize = 1000;
 
-/// Rapier solver settings, chosen to bring rapier's behaviour close to Box2D 2.3's as the
-/// original uses it (see the crate README for why each value).
+/// The solver's iteration counts. The defaults are the original's: it steps Box2D with
+/// `world.Step(1.0 / FPS, 6 * 30, 2 * 30)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SolverSettings {
-    /// Solver substeps per physics step (rapier's `num_solver_iterations`).
-    pub substeps: usize,
-    /// Projected Gauss-Seidel iterations inside each substep.
-    pub pgs_iterations: usize,
-    /// Natural frequency (Hz) of contacts against the static ground.
-    pub contact_frequency: f32,
-    /// Damping ratio of contacts against the static ground.
-    pub contact_damping_ratio: f32,
-    /// A leg or the hull counts as touching the ground when a contact point is closer than this
-    /// (metres). Box2D counts a contact once the rounded skins overlap and rests
-    /// `b2_linearSlop` = 0.005 deep; rapier rests at about zero depth, so the same margin is
-    /// 0.005 above it.
-    pub touch_margin: f32,
-    /// Continuous collision against the ground (Box2D's `continuousPhysics`, on by default).
-    pub ccd: bool,
+    /// Velocity iterations per step (the original's 180).
+    pub velocity_iterations: usize,
+    /// Position iterations per step at most (the original's 60); as in Box2D they stop once
+    /// contacts and joints are within Box2D's slops.
+    pub position_iterations: usize,
+    /// The velocity iterations stop early once one changes no accumulated impulse by more than
+    /// this, in N·s; 0 runs all of them, as Box2D. The default, 1e-6, ends them once the
+    /// impulses have converged (a change of 1e-6 N·s moves a 71 g leg by 1.4e-5 m/s); on the
+    /// fidelity harness's 1000 seeds it moves no heuristic figure beyond the seed-to-seed noise
+    /// (crate README) and makes a step about 2.5 times as fast.
+    pub velocity_tolerance: f32,
 }
 
 impl Default for SolverSettings {
     fn default() -> Self {
         SolverSettings {
-            substeps: 4,
-            pgs_iterations: 1,
-            contact_frequency: 45.0,
-            contact_damping_ratio: 2.0,
-            touch_margin: 0.005,
-            ccd: true,
+            velocity_iterations: 180,
+            position_iterations: 60,
+            velocity_tolerance: 1e-6,
         }
     }
 }
@@ -108,22 +104,21 @@ impl SolverSettings {
                 "invalid LunarLander solver setting `{field}` = {value}"
             )))
         };
-        if self.substeps == 0 {
-            return bad("substeps", self.substeps.to_string());
+        if self.velocity_iterations == 0 {
+            return bad("velocity_iterations", "0 (at least 1)".into());
         }
-        if self.pgs_iterations == 0 {
-            return bad("pgs_iterations", self.pgs_iterations.to_string());
-        }
-        if !(self.contact_frequency.is_finite() && self.contact_frequency > 0.0) {
-            return bad("contact_frequency", self.contact_frequency.to_string());
-        }
-        if !(self.contact_damping_ratio.is_finite() && self.contact_damping_ratio >= 0.0) {
-            return bad("contact_damping_ratio", self.contact_damping_ratio.to_string());
-        }
-        if !(self.touch_margin.is_finite() && self.touch_margin >= 0.0) {
-            return bad("touch_margin", self.touch_margin.to_string());
+        if !(self.velocity_tolerance.is_finite() && self.velocity_tolerance >= 0.0) {
+            return bad("velocity_tolerance", self.velocity_tolerance.to_string());
         }
         Ok(())
+    }
+
+    fn iterations(&self) -> solver::Iterations {
+        solver::Iterations {
+            velocity: self.velocity_iterations,
+            position: self.position_iterations,
+            velocity_tolerance: self.velocity_tolerance,
+        }
     }
 }
 
@@ -161,13 +156,13 @@ pub struct LanderState {
     pub position: [f32; 2],
     /// Centre-of-mass velocity, metres per second.
     pub velocity: [f32; 2],
-    /// Accumulated (unwrapped) body angle, radians.
+    /// Body angle, radians (never wrapped, as Box2D's).
     pub angle: f32,
     /// Angular velocity, radians per second.
     pub angular_velocity: f32,
     /// Body origins of the legs (`legs[0]` is on the +x side).
     pub leg_positions: [[f32; 2]; 2],
-    /// Angles of the legs, radians (wrapped).
+    /// Angles of the legs, radians (never wrapped).
     pub leg_angles: [f32; 2],
     /// Each leg touches the ground.
     pub leg_contact: [bool; 2],
@@ -198,17 +193,8 @@ pub(crate) fn shaping(s: &[f64; 8]) -> f64 {
 }
 
 struct World {
-    physics: PhysicsWorld,
-    /// The lander's body, whose frame sits at its centre of mass (see `build_world`).
-    lander: RigidBodyHandle,
-    /// The lander's centre of mass above the original's body origin, in body coordinates.
-    lander_com: Vector,
-    legs: [RigidBodyHandle; 2],
-    joints: [MultibodyJointHandle; 2],
-    lander_collider: ColliderHandle,
-    leg_colliders: [ColliderHandle; 2],
-    /// The bottom edge and the terrain's polyline.
-    ground_colliders: [ColliderHandle; 2],
+    /// The bodies (the lander, then the legs), the ground's edges and the legs' joints.
+    sim: solver::World,
     /// Box2D's contact bookkeeping of each leg, which sets its flag.
     leg_contacts: [contacts::LegContacts; 2],
     /// Each leg's AABB and origin at the end of the last step.
@@ -216,39 +202,13 @@ struct World {
     /// Physics steps since the reset.
     steps: u64,
     terrain: Terrain,
-    /// Box2D's per-body sleep timers: lander, leg 0, leg 1.
-    sleep_time: [f32; 3],
-    angle: f32,
-    prev_wrapped_angle: f32,
+    /// The island fell asleep in the last step (Box2D's sleep rule).
+    asleep: bool,
     leg_contact: [bool; 2],
     game_over: bool,
 }
 
-impl World {
-    /// The lander's centre-of-mass velocity and angular velocity at the end of the last step.
-    ///
-    /// Rapier writes a multibody's velocities back to its bodies at the start of each substep,
-    /// not after the last one, so `RigidBody::linvel` lags by a substep (a quarter of the
-    /// step's engine impulse and gravity: the reset's observation showed 75 % of the initial
-    /// push). The velocity is read from the multibody's own state instead.
-    fn lander_velocity(&self) -> (Vector, f32) {
-        let (multibody, _) = self
-            .physics
-            .multibody_joints
-            .get(self.joints[0])
-            .expect("the legs' joints stay in the multibody");
-        let v = multibody.body_jacobian(0) * multibody.generalized_velocity();
-        (Vector::new(v[0], v[1]), v[2])
-    }
-
-    /// The original's body origin of the lander, in world coordinates.
-    fn lander_origin(&self) -> Vector {
-        let b = &self.physics.bodies[self.lander];
-        b.translation() - *b.rotation() * self.lander_com
-    }
-}
-
-/// LunarLander-v3 on rapier2d. Observation: 8 values (see the crate README); actions: 4 discrete
+/// LunarLander-v3 on a Box2D-style solver. Observation: 8 values (see the crate README); actions: 4 discrete
 /// (nothing, left engine, main engine, right engine) or 2 continuous in `[-1, 1]`.
 ///
 /// The episode terminates on a crash (`-100`), on leaving the screen sideways (`-100`) or when
@@ -336,23 +296,22 @@ impl LunarLander {
     /// The lander's physical state (`None` before the first reset).
     pub fn lander_state(&self) -> Option<LanderState> {
         let w = self.world.as_ref()?;
-        let b = &w.physics.bodies;
-        let (v, angvel) = w.lander_velocity();
-        let p = w.lander_origin();
-        let leg = |i: usize| {
-            let t = b[w.legs[i]].translation();
-            [t.x, t.y]
-        };
+        let lander = &w.sim.bodies[physics::LANDER];
+        let p = lander.origin();
+        let legs = physics::LEGS.map(|b| &w.sim.bodies[b]);
         Some(LanderState {
             position: [p.x, p.y],
-            velocity: [v.x, v.y],
-            angle: w.angle,
-            angular_velocity: angvel,
-            leg_positions: [leg(0), leg(1)],
-            leg_angles: [b[w.legs[0]].rotation().angle(), b[w.legs[1]].rotation().angle()],
+            velocity: [lander.v.x, lander.v.y],
+            angle: lander.a,
+            angular_velocity: lander.w,
+            leg_positions: legs.map(|l| {
+                let o = l.origin();
+                [o.x, o.y]
+            }),
+            leg_angles: legs.map(|l| l.a),
             leg_contact: w.leg_contact,
             game_over: w.game_over,
-            asleep: w.sleep_time.iter().all(|&s| s >= TIME_TO_SLEEP),
+            asleep: w.asleep,
         })
     }
 
@@ -486,7 +445,7 @@ impl Env for LunarLander {
             terminated = true;
             reward = -100.0;
         }
-        if w.sleep_time.iter().all(|&s| s >= TIME_TO_SLEEP) {
+        if w.asleep {
             terminated = true;
             success = true;
             reward = 100.0;

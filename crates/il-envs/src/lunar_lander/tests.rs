@@ -43,13 +43,12 @@ fn the_bodies_have_the_originals_mass() {
     let mut env = LunarLander::discrete();
     env.reset(0).unwrap();
     let w = env.world.as_ref().unwrap();
-    let lander = &w.physics.bodies[w.lander];
-    assert!((lander.mass() - 4.8167).abs() < 1e-3, "lander mass {}", lander.mass());
-    // The body frame sits at the centre of mass, 0.1013 m above the original's origin.
-    assert!(lander.local_center_of_mass().length() < 1e-6);
-    assert!((w.lander_com.y - 0.1013).abs() < 1e-3 && w.lander_com.x.abs() < 1e-6);
-    let leg = &w.physics.bodies[w.legs[0]];
-    assert!((leg.mass() - 0.0711).abs() < 1e-3, "leg mass {}", leg.mass());
+    let lander = &w.sim.bodies[physics::LANDER];
+    assert!((lander.mass - 4.8167).abs() < 1e-3, "lander mass {}", lander.mass);
+    // The centre of mass sits 0.1013 m above the original's body origin.
+    assert!((lander.local_center.y - 0.1013).abs() < 1e-3 && lander.local_center.x.abs() < 1e-6);
+    let leg = &w.sim.bodies[physics::LEGS[0]];
+    assert!((leg.mass - 0.0711).abs() < 1e-3, "leg mass {}", leg.mass);
 }
 
 #[test]
@@ -161,22 +160,22 @@ fn bad_settings_and_actions_are_errors() {
     let err = LunarLander::with_settings(
         false,
         SolverSettings {
-            substeps: 0,
+            velocity_iterations: 0,
             ..SolverSettings::default()
         },
     )
     .unwrap_err()
     .to_string();
-    assert!(err.contains("`substeps` = 0"), "{err}");
+    assert!(err.contains("`velocity_iterations` = 0"), "{err}");
     let bad = SolverSettings {
-        contact_frequency: f32::NAN,
+        velocity_tolerance: f32::NAN,
         ..SolverSettings::default()
     };
     assert!(
         LunarLander::with_settings(true, bad)
             .unwrap_err()
             .to_string()
-            .contains("contact_frequency")
+            .contains("`velocity_tolerance` = NaN")
     );
     let mut env = LunarLander::discrete();
     assert!(matches!(env.step(&Action::Discrete(0)), Err(EnvError::NotRunning)));
@@ -224,7 +223,7 @@ fn trajectory_hash(continuous: bool) -> u64 {
 
 #[test]
 fn the_same_seed_gives_a_bit_identical_trajectory() {
-    const GOLDEN: [u64; 2] = [0x6f03_9215_57f1_2be7, 0xf96f_3ff0_9cd5_3714];
+    const GOLDEN: [u64; 2] = [0xdf48_546d_3919_8fee, 0xe2c3_a421_0155_f8a2];
     let got = [trajectory_hash(false), trajectory_hash(true)];
     assert_eq!(got, [trajectory_hash(false), trajectory_hash(true)], "two runs differ");
     assert_eq!(
@@ -302,52 +301,48 @@ fn from_gymnasiums_draws_the_first_observation_and_the_free_fall_are_gymnasiums(
 }
 
 #[test]
-fn a_spinning_lander_keeps_its_centre_of_mass_on_a_line_and_its_angular_momentum() {
+fn a_spinning_lander_keeps_its_legs_on_their_joints_and_its_centre_of_mass_on_a_line() {
     let mut env = LunarLander::discrete();
     env.reset(0).unwrap();
+    let iterations = env.settings().iterations();
     let w = env.world.as_mut().unwrap();
-    w.physics.gravity = Vector::new(0.0, 0.0);
-    let bodies = [w.lander, w.legs[0], w.legs[1]];
-    let momenta = |w: &World| {
-        let (mut mass, mut com, mut p) = (0.0, Vector::new(0.0, 0.0), Vector::new(0.0, 0.0));
-        for &h in &bodies {
-            let b = &w.physics.bodies[h];
-            mass += b.mass();
-            com += b.center_of_mass() * b.mass();
+    w.sim.gravity = solver::Vec2::ZERO;
+    let centre = |w: &World| {
+        let (mut mass, mut com, mut p) = (0.0, solver::Vec2::ZERO, solver::Vec2::ZERO);
+        for b in &w.sim.bodies {
+            mass += b.mass;
+            com += b.mass * b.c;
+            p += b.mass * b.v;
         }
-        com /= mass;
-        let mut l = 0.0;
-        for &h in &bodies {
-            let b = &w.physics.bodies[h];
-            p += b.linvel() * b.mass();
-            let r = b.center_of_mass() - com;
-            l += b.mass_properties().effective_angular_inertia() * b.angvel() + b.mass() * r.perp_dot(b.linvel());
-        }
-        (com, p / mass, l)
+        (com * (1.0 / mass), p * (1.0 / mass))
     };
-    // Spin it up with a pure torque, then let it turn freely for two seconds. (Turning the root
-    // about its origin instead of its centre of mass made the centre wobble by 0.1 m, and
-    // rapier's default multibody damping lost 2 % of the angular momentum a second.)
+    let dt = (1.0 / FPS) as f32;
+    // Spin it up with pure angular impulses, then let it turn freely for two seconds. The
+    // joints' impulses and position corrections are internal: the centre of mass keeps its
+    // line; the position solver keeps each leg's anchor on the lander's within Box2D's slop.
     for _ in 0..5 {
-        w.physics.bodies[w.lander].add_torque(50.0, true);
-        w.physics.step();
-        w.physics.bodies[w.lander].reset_torques(false);
+        let lander = &mut w.sim.bodies[physics::LANDER];
+        lander.w += lander.inv_i * 1.0;
+        w.sim.collide();
+        w.sim.solve(dt, iterations);
     }
-    // The bodies' own velocities lag the multibody's by a substep (see `lander_velocity`).
-    w.physics.step();
-    let (com0, v0, l0) = momenta(w);
-    assert!(l0.abs() > 3.0, "the torque spun it up: {l0}");
-    let dt = w.physics.integration_parameters.dt;
+    let (com0, v0) = centre(w);
+    let turned0 = w.sim.bodies[physics::LANDER].a;
     for n in 1..=100 {
-        w.physics.step();
-        let (com, _, l) = momenta(w);
+        w.sim.collide();
+        w.sim.solve(dt, iterations);
+        let (com, _) = centre(w);
         let drift = (com - (com0 + v0 * (n as f32 * dt))).length();
-        assert!(drift < 5e-3, "step {n}: the centre of mass left its line by {drift} m");
-        assert!(
-            (l - l0).abs() < 0.01 * l0.abs(),
-            "step {n}: angular momentum {l} from {l0}"
-        );
+        assert!(drift < 1e-3, "step {n}: the centre of mass left its line by {drift} m");
+        for j in &w.sim.joints {
+            let a = w.sim.bodies[j.body_a].transform().apply(j.local_anchor_a);
+            let b = w.sim.bodies[j.body_b].transform().apply(j.local_anchor_b);
+            let gap = (a - b).length();
+            assert!(gap <= solver::LINEAR_SLOP, "step {n}: a joint opened by {gap} m");
+        }
     }
+    let turns = (w.sim.bodies[physics::LANDER].a - turned0) / (2.0 * std::f32::consts::PI);
+    assert!(turns > 1.0, "it spun: {turns} turns in two seconds");
 }
 
 #[test]
@@ -382,4 +377,102 @@ fn replayed_draws_are_checked_and_must_last() {
     for _ in 0..10 {
         env.step(&Action::Discrete(2)).unwrap();
     }
+}
+
+/// A world of one box over a flat edge from x = -5 to 5, for the solver's own tests.
+fn box_over_flat_ground(y: f32, vy: f32, half_height: f32) -> solver::World {
+    let mut b = solver::Body::new(
+        solver::Polygon::boxed(0.5, half_height),
+        1.0,
+        0.2,
+        solver::Vec2::new(0.0, y),
+        0.0,
+    );
+    b.v = solver::Vec2::new(0.0, vy);
+    let ground = solver::Edge {
+        v1: solver::Vec2::new(-5.0, 0.0),
+        v2: solver::Vec2::new(5.0, 0.0),
+        friction: 0.2,
+    };
+    solver::World::new(solver::Vec2::new(0.0, -10.0), vec![b], vec![ground], vec![])
+}
+
+#[test]
+fn a_dropped_box_rests_one_slop_into_the_skins_and_sleeps_after_half_a_second_of_rest() {
+    let mut w = box_over_flat_ground(0.6, 0.0, 0.25);
+    let iterations = SolverSettings::default().iterations();
+    let dt = (1.0 / FPS) as f32;
+    let (mut touched, mut asleep_at) = (None, None);
+    for step in 0..200 {
+        w.collide();
+        if touched.is_none() && w.touching(0, 0) {
+            touched = Some(step);
+        }
+        if w.solve(dt, iterations) {
+            asleep_at = Some(step);
+            break;
+        }
+    }
+    let (touched, asleep_at) = (touched.expect("it landed"), asleep_at.expect("it fell asleep"));
+    // Box2D's contacts rest where the skins (1 cm each) overlap by the linear slop: the cores
+    // 2 cm - 5 mm apart.
+    let gap = w.bodies[0].c.y - 0.25;
+    assert!((gap - 0.015).abs() < 5e-4, "cores {gap} m apart");
+    assert!(w.bodies[0].v.length() < 0.01);
+    // Asleep once still for 0.5 s (25 steps, the touching one first), and not much later.
+    assert!(
+        (touched + 24..touched + 60).contains(&asleep_at),
+        "touched at {touched}, asleep at {asleep_at}"
+    );
+}
+
+#[test]
+fn a_thin_box_falling_faster_than_its_thickness_per_step_is_stopped_by_the_time_of_impact() {
+    // 5 cm thick, falling 0.6 m per step: a discrete step alone would carry it through the edge.
+    let mut w = box_over_flat_ground(0.5, -30.0, 0.025);
+    let iterations = SolverSettings::default().iterations();
+    w.collide();
+    w.solve((1.0 / FPS) as f32, iterations);
+    let b = &w.bodies[0];
+    assert!(
+        b.c.y > 0.025,
+        "the box went through the ground: its centre is at {}",
+        b.c.y
+    );
+    assert!(b.v.y.abs() < 1.0, "its fall was stopped: vy {}", b.v.y);
+    // The contact began inside the step, and the listener heard of it there.
+    assert_eq!(w.toi_events, [(0, 0, true)]);
+    // Without the time-of-impact pass the same step ends below the ground.
+    let mut w = box_over_flat_ground(0.5, -30.0, 0.025);
+    w.collide();
+    let plain = 0.5 + (1.0 / FPS) as f32 * (-30.0 - 10.0 * (1.0 / FPS) as f32);
+    assert!(plain < -0.025, "the test's fall is fast enough: {plain}");
+}
+
+#[test]
+fn in_flight_the_legs_stand_where_gymnasiums_do() {
+    // Gymnasium 1.4 (seed 459, steps 50 to 150 of its heuristic, bench/fidelity): the legs at
+    // 0.345-0.346 and -0.349 rad from the lander: their limits (0.4 and -0.4) are of the joint
+    // angle, which pybox2d measures from the legs' angles at creation (0.05 i).
+    let mut env = LunarLander::discrete();
+    env.reset(3).unwrap();
+    for _ in 0..40 {
+        env.step(&Action::Discrete(0)).unwrap();
+    }
+    let s = env.lander_state().unwrap();
+    assert!(
+        !s.leg_contact[0] && !s.leg_contact[1] && !s.game_over,
+        "still in the air"
+    );
+    let rel = [s.leg_angles[0] - s.angle, s.leg_angles[1] - s.angle];
+    assert!(
+        (rel[0] - 0.3455).abs() < 0.003,
+        "leg 0 at {} rad from the lander",
+        rel[0]
+    );
+    assert!(
+        (rel[1] + 0.349).abs() < 0.003,
+        "leg 1 at {} rad from the lander",
+        rel[1]
+    );
 }
