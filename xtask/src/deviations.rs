@@ -18,7 +18,7 @@ use crate::experiment::{CheckedFigure, Figure, ProtocolName, experiments_dir};
 /// One difference from the original.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Deviation {
-    /// What differs, e.g. `environment` or `learner.head.log_var_floor`.
+    /// What differs, e.g. `environment` or `learner.head.log_var_min`.
     pub what: String,
     /// The original's behaviour (for a protocol setting: the `thesis` protocol's value).
     pub original: String,
@@ -44,10 +44,13 @@ fn substitutes(env: &str) -> Vec<Deviation> {
             d(
                 "environment",
                 "Gymnasium LunarLander on Box2D",
-                "a port of LunarLander to rapier2d (il-envs)",
-                "no Box2D binding; the port follows the spec formula by formula and starts from Box2D's \
-                 reset state; docs/FIDELITY.md compares the heuristic on both from the same 1000 terrains, \
-                 pushes and dispersions (close returns and lengths, more crashes on touchdown here)",
+                "a port of LunarLander on a Box2D-style solver of our own (il-envs)",
+                "no Box2D binding; the port follows the spec formula by formula, solves with Box2D 2.3's \
+                 algorithms (sequential impulses, 180/60 iterations, the velocity iterations ending once \
+                 the impulses change by at most 1e-6 N s) and starts from Box2D's reset state; \
+                 docs/FIDELITY.md compares the heuristic on both from the same 1000 terrains, pushes and \
+                 dispersions (mean returns within 2.2 of the original's, shares of returns >= 200 within \
+                 0.005, the discrete episodes 3.4 % shorter)",
             ),
             d(
                 "expert",
@@ -70,7 +73,7 @@ fn substitutes(env: &str) -> Vec<Deviation> {
                 "DDPG + HER policies trained by the author",
                 "scripted controllers (il-envs)",
                 "the trained policies are not published; scripted labels are exact (gripper exactly \
-                 +-1), which the heteroscedastic learner's log-variance floor accounts for",
+                 +-1), which the heteroscedastic learner's log-variance bound accounts for",
             ),
         ],
         "invaders" | "invaders-state" => {
@@ -108,14 +111,14 @@ fn options(config: &Value) -> Vec<(String, String, String, String)> {
     let mut out = Vec::new();
     let head = &config["learner"]["head"];
     if head["loss"] == "heteroscedastic"
-        && let Some(floor) = head["log_var_floor"].as_f64()
+        && let Some(min) = head["log_var_min"].as_f64()
     {
         out.push((
-            "learner.head.log_var_floor".into(),
+            "learner.head.log_var_min".into(),
             "unbounded log-variance".into(),
-            format!("smoothly floored at {floor}"),
+            format!("bounded below by {min}, smoothly: m + sqrt((raw - m)^2 + 1) - 1"),
             "exact expert labels drive an unbounded log-variance to overflow (NaN losses); the \
-             smooth floor keeps its gradient"
+             smooth bound keeps a gradient everywhere but at its least value, where exact labels rest"
                 .into(),
         ));
     }
@@ -255,8 +258,8 @@ mod tests {
         let d = of_figure(&p.figures[0], ProtocolName::Thesis, 5).unwrap();
         let whats: Vec<&str> = d.iter().map(|d| d.what.as_str()).collect();
         assert!(whats.contains(&"environment") && whats.contains(&"expert"), "{whats:?}");
-        let floor = d.iter().find(|d| d.what == "learner.head.log_var_floor").unwrap();
-        assert_eq!(floor.methods, "uncertainty, uncertainty-density, uniform-concrete");
+        let bound = d.iter().find(|d| d.what == "learner.head.log_var_min").unwrap();
+        assert_eq!(bound.methods, "uncertainty, uncertainty-density, uniform-concrete");
         assert!(
             !whats.iter().any(|w| w.starts_with("loop.") || w.starts_with("seeds")),
             "{whats:?}"

@@ -67,6 +67,14 @@ enum Job<'a> {
 }
 
 impl Job<'_> {
+    /// The id of the figure the job belongs to.
+    fn figure_id(&self) -> &str {
+        match self {
+            Job::Expert { figure, .. } => &figure.config.id,
+            Job::Run { figure, .. } => figure,
+        }
+    }
+
     /// Whether the job's results are there, for this job's settings: an expert baseline of as
     /// many episodes, a finished run of the same config. A finished run of another config is not
     /// done: the runner then refuses its folder, naming it, rather than the report reading it.
@@ -267,6 +275,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
     let commit = crate::commit();
+    let mut figures_run: Vec<String> = todo.iter().map(|j| j.figure_id().to_string()).collect();
+    figures_run.sort_unstable();
+    figures_run.dedup();
     // The invocation's line is rewritten after every finished run, so a kill loses little of it.
     let log = |failed: usize| {
         plan.results.log_invocation(&Invocation {
@@ -278,6 +289,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             shard: args.shard.clone(),
             pid: std::process::id(),
             commit: Some(commit.clone()),
+            figures: figures_run.clone(),
         })
     };
     eprintln!(

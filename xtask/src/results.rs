@@ -165,6 +165,21 @@ pub struct Invocation {
     /// The commit its code was built from (`-dirty` with uncommitted changes).
     #[serde(default)]
     pub commit: Option<String>,
+    /// The figures of the runs it started (empty in files of older builds: see
+    /// [`Invocation::ran_any_of`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub figures: Vec<String>,
+}
+
+impl Invocation {
+    /// Whether it ran runs of one of `figures`; `None` for an invocation of an older build, which
+    /// did not record its figures.
+    pub fn ran_any_of(&self, figures: &[&str]) -> Option<bool> {
+        if self.figures.is_empty() {
+            return None;
+        }
+        Some(self.figures.iter().any(|f| figures.contains(&f.as_str())))
+    }
 }
 
 /// What `done.json` says about a finished run.
@@ -184,6 +199,10 @@ pub struct Summary {
     pub final_eval_return: Option<f64>,
     /// The last evaluation's success rate.
     pub final_eval_success: Option<f64>,
+    /// When the run finished, seconds since the Unix epoch (absent in runs of older builds; a
+    /// file's own time does not survive a git clone).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub finished_unix: Option<f64>,
 }
 
 /// One run's folder.
@@ -305,15 +324,6 @@ impl RunDir {
         read_json(&self.done_path()).with_context(|| format!("run {} has not finished", self.dir.display()))
     }
 
-    /// When `done.json` was written, seconds since the Unix epoch (0 if unknown).
-    pub fn finished_unix(&self) -> f64 {
-        std::fs::metadata(self.done_path())
-            .and_then(|m| m.modified())
-            .ok()
-            .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
-            .map_or(0.0, |d| d.as_secs_f64())
-    }
-
     /// Marks the run finished: the final learner, then `done.json`, then no checkpoints.
     pub fn finish(&self, learner: &NetLearner, summary: &Summary) -> anyhow::Result<()> {
         save_learner(learner, &self.final_learner_path())?;
@@ -400,5 +410,44 @@ mod tests {
         let old: ExpertBaseline =
             serde_json::from_str(r#"{"episodes": 3, "mean_return": 1, "return_ci": 0, "mean_length": 2}"#).unwrap();
         assert!(old.revisions.is_empty());
+    }
+
+    #[test]
+    fn an_invocation_counts_for_the_figures_it_ran_and_one_of_an_older_build_is_unattributed() {
+        let new = Invocation {
+            started_unix: 1000,
+            elapsed_seconds: 100.0,
+            workers: 1,
+            runs: 1,
+            failed: 0,
+            shard: Some("3/26".into()),
+            pid: 7,
+            commit: None,
+            figures: vec!["fetch-pick-and-place".into()],
+        };
+        assert_eq!(new.ran_any_of(&["lunar-lander", "fetch-pick-and-place"]), Some(true));
+        assert_eq!(new.ran_any_of(&["lunar-lander"]), Some(false));
+        // A file of an older build, without figures.
+        let old: Invocation = serde_json::from_str(
+            r#"{"started_unix": 1000, "elapsed_seconds": 100, "workers": 1, "runs": 1, "failed": 0, "shard": null}"#,
+        )
+        .unwrap();
+        assert_eq!(old.ran_any_of(&["lunar-lander"]), None);
+    }
+
+    #[test]
+    fn a_finished_run_records_when_it_ended_and_one_of_an_older_build_reads_without() {
+        let old: Summary = serde_json::from_str(
+            r#"{"label": "DAgger", "seed": 0, "iterations": 3, "total_queries": 9, "wall_seconds": 2.0,
+                "final_eval_return": 1.0, "final_eval_success": null}"#,
+        )
+        .unwrap();
+        assert_eq!(old.finished_unix, None);
+        let new = Summary {
+            finished_unix: Some(1.8e9),
+            ..old
+        };
+        let back: Summary = serde_json::from_str(&serde_json::to_string(&new).unwrap()).unwrap();
+        assert_eq!(back.finished_unix, Some(1.8e9));
     }
 }

@@ -173,6 +173,10 @@ pub fn run(
         wall_seconds: state.elapsed_seconds,
         final_eval_return: last_evaluated.as_ref().and_then(|r| r.eval_mean_return),
         final_eval_success: last_evaluated.as_ref().and_then(|r| r.eval_success_rate),
+        finished_unix: std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .ok()
+            .map(|d| d.as_secs_f64()),
     };
     out.sync_data()
         .with_context(|| format!("cannot flush {}", records_path.display()))?;
@@ -218,6 +222,14 @@ fn different_config(path: &Path, old: &str, config: &RunConfig) -> String {
             path.display(),
             serde_json::to_string(&old.revisions).unwrap_or_default(),
             serde_json::to_string(&config.revisions).unwrap_or_default()
+        );
+    }
+    if crate::experiment::made_with_the_old_floor(old) {
+        return format!(
+            "{} holds this learner's run made with the earlier log-variance floor (`log_var_floor`, \
+             whose raw output drifted without bound on exact labels; this build bounds it with \
+             `log_var_min`): remove that folder to run it again, or give another --out",
+            path.display()
         );
     }
     format!(

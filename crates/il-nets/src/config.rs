@@ -26,8 +26,8 @@ pub enum TrunkConfig {
 pub enum GaussianLoss {
     /// Eq. 3.3, as the original: `exp(-log_var) * (a* - mean)^2 + log_var`, summed over action
     /// dims and averaged over the batch; with concrete dropout its regulariser is added once per
-    /// action dim. The head has a log-variance output, floored smoothly (see
-    /// [`HeadConfig::Gaussian::log_var_floor`]).
+    /// action dim. The head has a log-variance output, bounded below (see
+    /// [`HeadConfig::Gaussian::log_var_min`]).
     Heteroscedastic,
     /// Mean squared error averaged over every element (rows x action dims), as the original. No
     /// log-variance output.
@@ -51,23 +51,29 @@ pub enum HeadConfig {
         max_action: Vec<f32>,
         /// The training loss.
         loss: GaussianLoss,
-        /// The heteroscedastic head's smooth log-variance floor `f`: the log-variance is
-        /// `f + (x + sqrt(x^2 + 4)) / 2` of the raw output `r`, `x = r - f`. Above the floor it is
-        /// the raw output (within `1 / x`), as the original's unbounded one; towards the floor its
-        /// gradient falls off as `1 / x^2`, never to zero, and `exp(-log_var)` stays below
-        /// `exp(-f)`. Exact labels (the scripted Fetch experts' +-1 gripper) drive an unbounded
-        /// log-variance to overflow, and a hard clamp freezes it. `null`: unbounded, as the
-        /// original (a deviation the report lists otherwise). Unused by the MSE loss.
-        #[serde(default = "default_log_var_floor")]
-        log_var_floor: Option<f32>,
+        /// The least value `m` of the heteroscedastic head's log-variance: it is
+        /// `m + sqrt((r - m)^2 + 1) - 1` of the raw output `r`. Far from `m` that is `|r - m|`
+        /// plus a constant (within `1 / (2 |r - m|)`), so above it the head is the original's
+        /// unbounded one shifted by a constant its bias absorbs; the gradient `(r - m) /
+        /// sqrt((r - m)^2 + 1)` lies in (-1, 1), never overflows, and vanishes only at `r = m`,
+        /// the least value itself, where a state with an exact label rests. `exp(-log_var)` stays
+        /// at most `exp(-m)`. Why: exact labels (the scripted Fetch experts' +-1 gripper) drive an
+        /// unbounded log-variance to overflow; a hard clamp passes no gradient, so the mean of a
+        /// state at the clamp never learns a new sign; and a one-sided smooth floor (gradient
+        /// falling off towards it but never zero) lets Adam push the raw output away without
+        /// bound, thousands of units on PickAndPlace, from where a wrong label cannot raise it
+        /// again. `null`: unbounded, as the original (a deviation the report lists otherwise).
+        /// Unused by the MSE loss.
+        #[serde(default = "default_log_var_min")]
+        log_var_min: Option<f32>,
     },
 }
 
-/// The default smooth floor of the log-variance: variances above about 4.5e-5.
-pub const DEFAULT_LOG_VAR_FLOOR: f32 = -10.0;
+/// The default least value of the log-variance: variances of at least about 4.5e-5.
+pub const DEFAULT_LOG_VAR_MIN: f32 = -10.0;
 
-fn default_log_var_floor() -> Option<f32> {
-    Some(DEFAULT_LOG_VAR_FLOOR)
+fn default_log_var_min() -> Option<f32> {
+    Some(DEFAULT_LOG_VAR_MIN)
 }
 
 /// Dropout of the dense layers, which is also what makes the committee.
@@ -270,7 +276,7 @@ impl NetConfig {
             head: HeadConfig::Gaussian {
                 max_action,
                 loss: GaussianLoss::Heteroscedastic,
-                log_var_floor: default_log_var_floor(),
+                log_var_min: default_log_var_min(),
             },
             dropout: DropoutConfig::concrete(),
             training: TrainConfig {
@@ -332,7 +338,7 @@ impl Check for NetConfig {
             }
             HeadConfig::Gaussian {
                 max_action,
-                log_var_floor,
+                log_var_min,
                 ..
             } => {
                 if max_action.is_empty() || max_action.iter().any(|m| !m.is_finite() || *m <= 0.0) {
@@ -342,13 +348,13 @@ impl Check for NetConfig {
                         "needs at least one dimension, each bound finite and positive",
                     ));
                 }
-                if let Some(f) = log_var_floor
-                    && !(f.is_finite() && (-80.0..=80.0).contains(f))
+                if let Some(m) = log_var_min
+                    && !(m.is_finite() && (-80.0..=80.0).contains(m))
                 {
                     return Err(err(
-                        "head.log_var_floor",
-                        f,
-                        "must be finite and within [-80, 80] (exp(-floor) must fit an f32), or null",
+                        "head.log_var_min",
+                        m,
+                        "must be finite and within [-80, 80] (exp(-log_var_min) must fit an f32), or null",
                     ));
                 }
             }
@@ -530,10 +536,10 @@ impl NetParams {
         })
     }
 
-    /// The smooth log-variance floor of a heteroscedastic head (`None`: unbounded or no head).
-    pub fn log_var_floor(&self) -> Option<f32> {
+    /// The least log-variance of a heteroscedastic head (`None`: unbounded or no head).
+    pub fn log_var_min(&self) -> Option<f32> {
         match &self.0.head {
-            HeadConfig::Gaussian { log_var_floor, .. } if self.heteroscedastic() => *log_var_floor,
+            HeadConfig::Gaussian { log_var_min, .. } if self.heteroscedastic() => *log_var_min,
             _ => None,
         }
     }

@@ -74,7 +74,7 @@ fn bad_fields_are_named_with_their_values() {
     c.head = HeadConfig::Gaussian {
         max_action: vec![1.0, f32::NAN],
         loss: GaussianLoss::Mse,
-        log_var_floor: None,
+        log_var_min: None,
     };
     check(c, "head.max_action", "[1.0, NaN]");
     let mut c = cnn();

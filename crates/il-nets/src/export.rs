@@ -25,7 +25,8 @@ impl NetLearner {
     /// - `trunk.{i}.weight` `[in, out]` and `trunk.{i}.bias` `[out]` for each hidden dense layer
     ///   (`x W + b`, then ReLU; the transpose of PyTorch's `Linear.weight`);
     /// - `head.weight`, `head.bias` (logits, or the pre-`tanh` means scaled by `max_action`), and
-    ///   `log_var.weight`, `log_var.bias` for a heteroscedastic head (before its floor);
+    ///   `log_var.weight`, `log_var.bias` for a heteroscedastic head (the raw output, before the
+    ///   bound `log_var_min`: `m + sqrt((r - m)^2 + 1) - 1`);
     /// - `convs.{i}.weight` `[out, in, k, k]` and `convs.{i}.bias` for the Nature-CNN trunk
     ///   (PyTorch's `Conv2d` layout; strides 4, 2, 1, no padding);
     /// - `{layer}.drop_rate` `[1]`, the learned concrete-dropout rate of a layer's input.

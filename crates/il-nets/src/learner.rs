@@ -259,7 +259,7 @@ impl NetLearner {
         let rows = x.dims()[0] as f32;
         let dims = self.params.out_dim() as f32;
         let feats = model.features(x, &self.config().obs_shape);
-        let out = model.forward_dense(feats, noise, self.params.log_var_floor());
+        let out = model.forward_dense(feats, noise, self.params.log_var_min());
         let (mut loss, regulariser_copies) = match (&self.max_action, out.log_var) {
             (None, _) => ((log_softmax(out.out, 1) * y).sum().neg(), 1.0),
             (Some((max_a, _)), log_var) => {
@@ -357,7 +357,7 @@ impl NetLearner {
         let out = self.valid.forward_dense(
             self.valid.features(x, &self.config().obs_shape),
             &Noise::default(),
-            self.params.log_var_floor(),
+            self.params.log_var_min(),
         );
         let values = match &self.max_action {
             None => to_vec(softmax(out.out, 1)),
@@ -403,7 +403,7 @@ impl NetLearner {
                 .repeat_dim(1, passes)
                 .reshape([rows * passes, f]);
             let noise = self.sample_noise(rows * passes, rng, &self.valid_device, false);
-            let out = self.valid.forward_dense(stacked, &noise, self.params.log_var_floor());
+            let out = self.valid.forward_dense(stacked, &noise, self.params.log_var_min());
             let v = match &self.max_action {
                 None => to_vec(softmax(out.out, 1)),
                 Some((_, max_a)) => to_vec(gaussian_mean(out.out, max_a)),

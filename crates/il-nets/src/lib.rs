@@ -7,6 +7,8 @@
 //! - `flex` (default): burn-flex, pure Rust, the default [`Backend`].
 //! - `ndarray` (default): burn-ndarray, the default [`Backend`] when `flex` is off.
 
+#[cfg(test)]
+mod bound_tests;
 mod config;
 mod denormals;
 mod error;
@@ -19,7 +21,7 @@ mod noise;
 mod persist;
 
 pub use config::{
-    Backend, DEFAULT_LOG_VAR_FLOOR, DropoutConfig, GaussianLoss, HeadConfig, LargeBatches, NetConfig, NetParams,
+    Backend, DEFAULT_LOG_VAR_MIN, DropoutConfig, GaussianLoss, HeadConfig, LargeBatches, NetConfig, NetParams,
     TrainConfig, TrunkConfig,
 };
 pub use error::NetsError;

@@ -112,13 +112,13 @@ fn l2_adds_half_of_l2_times_the_squared_weights_and_leaves_biases_out() {
 
 /// Gaussian over 3 action dims bounded by (2, 0.5, 1); means `max * tanh(out)`:
 /// input 0 gives means (1, 0, -0.25), input 1 gives (0, 0.4, 0). The log-variance head gives
-/// (ln 2, 0, 1) for input 0 and (-ln 4, 30, 0) for input 1, before the floor `log_var_floor`.
-fn gaussian_floored(loss: GaussianLoss, dropout: DropoutConfig, l2: f32, log_var_floor: Option<f32>) -> NetLearner {
+/// (ln 2, 0, 1) for input 0 and (-ln 4, 30, 0) for input 1, before the bound `log_var_min`.
+fn gaussian_bounded(loss: GaussianLoss, dropout: DropoutConfig, l2: f32, log_var_min: Option<f32>) -> NetLearner {
     let mut config = NetConfig::gaussian(2, vec![2.0, 0.5, 1.0], vec![3]);
     config.head = HeadConfig::Gaussian {
         max_action: vec![2.0, 0.5, 1.0],
         loss,
-        log_var_floor,
+        log_var_min,
     };
     config.dropout = dropout;
     config.training.l2 = l2;
@@ -146,9 +146,9 @@ fn gaussian_floored(loss: GaussianLoss, dropout: DropoutConfig, l2: f32, log_var
     learner
 }
 
-/// [`gaussian_floored`] without a floor (the original's unbounded log-variance).
+/// [`gaussian_bounded`] without a bound (the original's unbounded log-variance).
 fn gaussian(loss: GaussianLoss, dropout: DropoutConfig, l2: f32) -> NetLearner {
-    gaussian_floored(loss, dropout, l2, None)
+    gaussian_bounded(loss, dropout, l2, None)
 }
 
 const GAUSSIAN_X: [&[f32]; 2] = [&[1.0, 0.0], &[0.0, 1.0]];
@@ -178,19 +178,18 @@ fn heteroscedastic_loss_weighs_each_error_by_exp_minus_log_var_sums_dims_and_ave
     assert_close(loss_of(&learner, &GAUSSIAN_X, &GAUSSIAN_Y, 2), want, "heteroscedastic");
 }
 
-/// The smooth floor `f + (x + sqrt(x^2 + 4)) / 2` of a raw log-variance `r`, `x = r - f`.
-fn floored(raw: f64, floor: f64) -> f64 {
-    let x = raw - floor;
-    floor + (x + (x * x + 4.0).sqrt()) / 2.0
+/// The bounded log-variance `m + sqrt((r - m)^2 + 1) - 1` of a raw output `r`.
+fn bounded(raw: f64, min: f64) -> f64 {
+    min + ((raw - min).powi(2) + 1.0).sqrt() - 1.0
 }
 
 #[test]
-fn the_floored_log_variance_enters_the_loss_in_place_of_the_raw_one() {
-    let f = 1.0f32;
-    let learner = gaussian_floored(GaussianLoss::Heteroscedastic, DropoutConfig::None, 0.0, Some(f));
-    let f = f64::from(f);
+fn the_bounded_log_variance_enters_the_loss_in_place_of_the_raw_one() {
+    let m = 1.0f32;
+    let learner = gaussian_bounded(GaussianLoss::Heteroscedastic, DropoutConfig::None, 0.0, Some(m));
+    let m = f64::from(m);
     let term = |err2: f64, raw: f64| {
-        let lv = floored(raw, f);
+        let lv = bounded(raw, m);
         err2 * (-lv).exp() + lv
     };
     let row0 = term(0.25, 2f64.ln()) + term(0.01, 0.0) + term(0.0, 1.0);
@@ -198,12 +197,14 @@ fn the_floored_log_variance_enters_the_loss_in_place_of_the_raw_one() {
     assert_close(
         loss_of(&learner, &GAUSSIAN_X, &GAUSSIAN_Y, 2),
         (row0 + row1) / 2.0,
-        "heteroscedastic with a floor at 1",
+        "heteroscedastic bounded below by 1",
     );
-    // The floor's shape: never below it, the raw value far above it, f + 1 at the floor itself.
-    assert!((floored(-1e6, f) - f) > 0.0 && floored(-1e6, f) - f < 1e-5);
-    assert!((floored(40.0, f) - 40.0).abs() < 0.03);
-    assert!((floored(f, f) - (f + 1.0)).abs() < 1e-12);
+    // The bound's shape: exactly m at the raw value m, never below it, and on both sides
+    // |r - m| + m - 1 far from it (so above m the raw value shifted by -1).
+    assert!((bounded(m, m) - m).abs() < 1e-12);
+    assert!(bounded(m + 1e-3, m) > m && bounded(m - 1e-3, m) > m);
+    assert!((bounded(40.0, m) - 39.0).abs() < 0.02);
+    assert!((bounded(m - 40.0, m) - (m + 39.0)).abs() < 0.02);
 }
 
 #[test]
@@ -301,7 +302,7 @@ fn gradient_clipping_bounds_each_parameter_tensor_before_adam() {
     config.head = HeadConfig::Gaussian {
         max_action: vec![1.0],
         loss: GaussianLoss::Mse,
-        log_var_floor: None,
+        log_var_min: None,
     };
     config.dropout = DropoutConfig::None;
     config.training.l2 = 0.0;

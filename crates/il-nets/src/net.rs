@@ -145,17 +145,18 @@ pub(crate) struct Noise {
 pub(crate) struct Output {
     /// Logits (categorical) or pre-tanh means (Gaussian), `[rows, out]`.
     pub out: Tensor<2>,
-    /// Log-variances, `[rows, out]`, for a heteroscedastic head (after the floor, if any).
+    /// Log-variances, `[rows, out]`, for a heteroscedastic head (after the bound `log_var_min`, if any).
     pub log_var: Option<Tensor<2>>,
 }
 
-/// The smoothly floored log-variance `f + (x + sqrt(x^2 + 4)) / 2`, `x = raw - f` (see
-/// `HeadConfig::Gaussian::log_var_floor`).
-pub(crate) fn soft_floor(raw: Tensor<2>, floor: f32) -> Tensor<2> {
-    let x = raw.sub_scalar(floor);
-    (x.clone() + x.square().add_scalar(4.0).sqrt())
-        .div_scalar(2.0)
-        .add_scalar(floor)
+/// The bounded log-variance `m + sqrt((raw - m)^2 + 1) - 1` (see
+/// `HeadConfig::Gaussian::log_var_min`): least value `m`, reached at `raw = m`.
+pub(crate) fn bounded_log_var(raw: Tensor<2>, min: f32) -> Tensor<2> {
+    raw.sub_scalar(min)
+        .square()
+        .add_scalar(1.0)
+        .sqrt()
+        .add_scalar(min - 1.0)
 }
 
 impl Net {
@@ -262,8 +263,8 @@ impl Net {
     }
 
     /// The dense part of the forward pass from features, with the dropout sites of `noise`
-    /// (empty sites: the deterministic net) and the log-variance's floor.
-    pub fn forward_dense(&self, mut x: Tensor<2>, noise: &Noise, log_var_floor: Option<f32>) -> Output {
+    /// (empty sites: the deterministic net) and the log-variance's least value (`None`: the raw output).
+    pub fn forward_dense(&self, mut x: Tensor<2>, noise: &Noise, log_var_min: Option<f32>) -> Output {
         let site = |i: usize| noise.sites.get(i).and_then(Option::as_ref);
         let t = noise.temperature;
         for (i, layer) in self.trunk.iter().enumerate() {
@@ -273,8 +274,8 @@ impl Net {
         let out = self.head.forward(x.clone(), site(n), t);
         let log_var = self.log_var.as_ref().map(|l| {
             let raw = l.forward(x, site(n + 1), t);
-            match log_var_floor {
-                Some(f) => soft_floor(raw, f),
+            match log_var_min {
+                Some(m) => bounded_log_var(raw, m),
                 None => raw,
             }
         });

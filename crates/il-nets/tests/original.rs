@@ -1,5 +1,5 @@
 //! The original code's training and action rules, as behaviour: the heteroscedastic learner on
-//! exact labels (the smooth log-variance floor against the original's unbounded one), the
+//! exact labels (the smooth log-variance bound against the original's unbounded one), the
 //! evaluation action rule, the minibatch switch and capped updates.
 
 mod common;
@@ -41,11 +41,13 @@ fn sign_agreement(learner: &NetLearner, test: &[(Vec<f32>, Action)]) -> f64 {
 #[test]
 fn the_heteroscedastic_learner_relearns_a_sign_switch_on_exact_labels() {
     // The thesis's Fetch learner (concrete dropout, heteroscedastic, clipping at 50) on exact
-    // +-1 labels, first fitted until the log-variances sit at the floor, then given the opposite
+    // +-1 labels, first fitted until the log-variances sit at their bound, then given the opposite
     // sign on dimension 0. A hard clamp of the log-variance passes no gradient there and the
-    // saturated tanh mean stays on the old sign; the smooth floor lets both move. Measured
-    // 2026-12-15: the sign flips after about 26 of the 30 updates (the learner first raises the
-    // log-variance where it is wrong, then moves the mean).
+    // saturated tanh mean stays on the old sign; the smooth bound lets both move: the learner
+    // first raises the log-variance where it is wrong (to about ln 4, the squared error), then
+    // moves the saturated mean. Measured 2026-12-20: the sign flips at update 65 of the 100. The
+    // earlier one-sided floor flipped it at update 17, but on these labels its raw log-variance
+    // drifts without bound (see the bound's unit test in src/bound_tests.rs).
     let mut config = NetConfig::gaussian(1, vec![1.0, 1.0], vec![64, 64]);
     config.training.epochs = 10;
     let mut learner = NetLearner::new(config, 3).unwrap();
@@ -59,14 +61,14 @@ fn the_heteroscedastic_learner_relearns_a_sign_switch_on_exact_labels() {
         .map(|i| Observation::vector(vec![-0.95 + 0.1 * i as f32]))
         .collect();
     let refs: Vec<&Observation> = probe.iter().collect();
-    let floor_reached = learner.predict(&refs).unwrap().log_vars.unwrap()[1];
+    let bound_reached = learner.predict(&refs).unwrap().log_vars.unwrap()[1];
     assert!(fitted > 0.95, "first fit agrees on {fitted:.3} of the states");
     assert!(
-        floor_reached < -5.0,
-        "the exact constant label drives its log-variance towards the floor of -10: {floor_reached}"
+        bound_reached < -5.0,
+        "the exact constant label drives its log-variance towards the bound of -10: {bound_reached}"
     );
     let after = set(&exact_sign_labels(400, true, 5));
-    for _ in 0..30 {
+    for _ in 0..100 {
         let stats = learner.update(&after, &mut tr).unwrap();
         assert!(stats.loss.is_some_and(f64::is_finite), "{stats:?}");
     }
@@ -79,10 +81,10 @@ fn the_heteroscedastic_learner_relearns_a_sign_switch_on_exact_labels() {
 
 #[test]
 fn the_original_unbounded_log_variance_turns_nan_on_exact_labels() {
-    // Why the floor is the default: without it, the first fit of the test above fails.
+    // Why the bound is the default: without it, the first fit of the test above fails.
     let mut config = NetConfig::gaussian(1, vec![1.0, 1.0], vec![64, 64]);
-    if let HeadConfig::Gaussian { log_var_floor, .. } = &mut config.head {
-        *log_var_floor = None;
+    if let HeadConfig::Gaussian { log_var_min, .. } = &mut config.head {
+        *log_var_min = None;
     }
     let mut learner = NetLearner::new(config, 3).unwrap();
     let data = set(&exact_sign_labels(400, false, 1));

@@ -48,6 +48,22 @@ pub struct RunConfig {
     pub revisions: BTreeMap<String, u32>,
 }
 
+/// The key of the heteroscedastic head's log-variance bound in run folders written by builds
+/// before commit 9f98e5e (2026-12-20): a one-sided smooth floor `f + (x + sqrt(x^2 + 4)) / 2`,
+/// `x = raw - f`, whose raw output drifts without bound on exact labels (today's bound is
+/// `il_nets::HeadConfig`'s `log_var_min`).
+const OLD_FLOOR_KEY: &str = "log_var_floor";
+
+/// Whether a run folder's `config.json` text is a heteroscedastic learner's run made with the
+/// earlier log-variance floor ([`OLD_FLOOR_KEY`]): a run of another learner, to be run again.
+pub fn made_with_the_old_floor(text: &str) -> bool {
+    let Ok(value) = serde_json::from_str::<serde_json::Value>(text) else {
+        return false;
+    };
+    let head = &value["learner"]["head"];
+    head["loss"] == "heteroscedastic" && head.get(OLD_FLOOR_KEY).is_some()
+}
+
 impl RunConfig {
     /// Reads a run config: a method file (no `env`; merged with the `figure.json` beside it) or
     /// a whole run config (with `env`, `loop` and `learner`).
@@ -77,9 +93,21 @@ impl RunConfig {
 
     /// The config a run folder's `config.json` text holds, with its task revisions; a file
     /// written before revisions were recorded holds [`FIRST_REVISION`] of each task it names.
+    /// A Gaussian head written with the earlier key [`OLD_FLOOR_KEY`] reads as today's only
+    /// under the MSE loss, which has no log-variance; a heteroscedastic learner of that build
+    /// had another log-variance (see [`made_with_the_old_floor`]) and is no run of this one.
     /// `None` if the text is no run config.
     pub fn from_written(text: &str) -> Option<RunConfig> {
-        let mut written: RunConfig = serde_json::from_str(text).ok()?;
+        let mut value: serde_json::Value = serde_json::from_str(text).ok()?;
+        if let Some(head) = value
+            .pointer_mut("/learner/head")
+            .and_then(serde_json::Value::as_object_mut)
+            && head.get("loss").and_then(serde_json::Value::as_str) == Some("mse")
+            && let Some(unused) = head.remove(OLD_FLOOR_KEY)
+        {
+            head.insert("log_var_min".into(), unused);
+        }
+        let mut written: RunConfig = serde_json::from_value(value).ok()?;
         if written.revisions.is_empty() {
             written.revisions = [Some(&written.env), written.expert.as_ref()]
                 .into_iter()
@@ -369,6 +397,30 @@ mod tests {
             e.contains(&format!("this build's tasks are {{\"lunar-lander\":{lander}}}")),
             "{e}"
         );
+    }
+
+    #[test]
+    fn an_earlier_builds_mse_folder_is_reused_and_its_heteroscedastic_folder_is_not() {
+        // Builds before commit 9f98e5e wrote the head's bound as `log_var_floor`, whatever the loss.
+        let fetch = |method: &str| {
+            let path = experiments_dir().join("fetch-reach").join(format!("{method}.json"));
+            let checked = RunConfig::read(&path).unwrap().check_as(method, &path).unwrap();
+            let text = serde_json::to_string_pretty(checked.config()).unwrap();
+            assert!(text.contains("\"log_var_min\""), "{text}");
+            (text.replace("\"log_var_min\"", "\"log_var_floor\""), text)
+        };
+        // An MSE learner has no log-variance: its old folder holds this build's run.
+        let (old, new) = fetch("uniform");
+        assert_eq!(
+            RunConfig::from_written(&old).unwrap(),
+            RunConfig::from_written(&new).unwrap()
+        );
+        assert!(!made_with_the_old_floor(&old));
+        // A heteroscedastic learner of that build had another log-variance: not this build's run.
+        let (old, new) = fetch("uncertainty");
+        assert_eq!(RunConfig::from_written(&old), None);
+        assert!(RunConfig::from_written(&new).is_some());
+        assert!(made_with_the_old_floor(&old) && !made_with_the_old_floor(&new));
     }
 
     #[test]
