@@ -42,7 +42,7 @@ impl Learner for OffsetNearestNeighbour {
             .iter()
             .map(|(o, a)| Ok((offset(o)?, a.clone())))
             .collect::<Result<_, LearnerError>>()?;
-        Ok(UpdateStats { loss: None, steps: 0 })
+        Ok(UpdateStats::default())
     }
 }
 

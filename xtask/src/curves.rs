@@ -181,6 +181,7 @@ pub fn record(iteration: usize, total_queries: u64, eval: Option<f64>, train_ret
         eval_mean_length: None,
         mean_utility: None,
         train_loss: None,
+        dropout_rates: Vec::new(),
         wall_seconds: 0.0,
     }
 }

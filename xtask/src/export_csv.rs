@@ -9,7 +9,8 @@ use crate::files::write_atomically;
 use crate::results::RunDir;
 
 /// The record fields, in the CSV's column order (after `figure`, `method`, `seed`).
-const FIELDS: [&str; 15] = [
+/// `dropout_rates` is written as its JSON array, quoted (empty for a learner without learned rates).
+const FIELDS: [&str; 16] = [
     "iteration",
     "total_queries",
     "queries",
@@ -24,6 +25,7 @@ const FIELDS: [&str; 15] = [
     "eval_mean_length",
     "mean_utility",
     "train_loss",
+    "dropout_rates",
     "wall_seconds",
 ];
 
@@ -122,7 +124,7 @@ fn table(root: &Path) -> anyhow::Result<String> {
                 .iter()
                 .map(|f| match &value[*f] {
                     serde_json::Value::Null => String::new(),
-                    v => v.to_string(),
+                    v => field(&v.to_string()),
                 })
                 .collect();
             out.push_str(&format!(
@@ -172,6 +174,7 @@ mod tests {
             eval_mean_length: Some(4.0),
             mean_utility: None,
             train_loss: Some(0.5),
+            dropout_rates: vec![0.1, 0.05],
             wall_seconds: 0.25,
         };
         let value = serde_json::to_value(&r).unwrap();
@@ -187,7 +190,9 @@ mod tests {
         let root = std::env::temp_dir().join(format!("qe-xtask-csv-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&root);
         let line = r#"{"iteration":1,"total_queries":3,"queries":3,"labelled":3,"beta":0.0,"budget":1,"train_return":-5.5,"train_steps":70,"train_success":null,"eval_mean_return":12.25,"eval_success_rate":null,"eval_mean_length":80.0,"mean_utility":null,"train_loss":0.75,"wall_seconds":0.5}"#;
-        for (method, seed) in [("uniform", 0), ("qbc, density", 1)] {
+        // The concrete learner's line also carries its learned rates.
+        let concrete = line.replace(r#""wall_seconds""#, r#""dropout_rates":[0.1,0.05],"wall_seconds""#);
+        for (method, seed, line) in [("uniform", 0, &concrete), ("qbc, density", 1, &line.to_string())] {
             let dir = root
                 .join("runs")
                 .join("lunar-lander")
@@ -201,11 +206,12 @@ mod tests {
         assert_eq!(rows.len(), 5, "{t}");
         assert!(rows[0].starts_with("figure,method,seed,iteration,total_queries,"));
         assert!(
-            rows[1].starts_with("lunar-lander,\"qbc, density\",1,1,3,3,3,0.0,1,-5.5,70,,12.25,,80.0,,0.75,0.5"),
+            rows[1].starts_with("lunar-lander,\"qbc, density\",1,1,3,3,3,0.0,1,-5.5,70,,12.25,,80.0,,0.75,,0.5"),
             "{}",
             rows[1]
         );
         assert!(rows[3].starts_with("lunar-lander,uniform,0,"));
+        assert!(rows[3].ends_with(r#",0.75,"[0.1,0.05]",0.5"#), "{}", rows[3]);
         let one = table(&root.join("runs/lunar-lander/uniform/seed-0")).unwrap();
         assert_eq!(one.lines().count(), 3);
         assert!(one.lines().nth(1).unwrap().starts_with(",,,1,3"));

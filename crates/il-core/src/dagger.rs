@@ -300,6 +300,7 @@ impl<E: Env, X: Expert, L: Learner, S: Selector> QeDagger<E, X, L, S> {
 
         // 3. Train pi_{i+1} on the aggregated set.
         let mut train_loss = None;
+        let mut dropout_rates = Vec::new();
         if queries > 0 {
             let mut rng = self.seeds.rng(Stream::Training, it, 0);
             let stats = self
@@ -310,6 +311,7 @@ impl<E: Env, X: Expert, L: Learner, S: Selector> QeDagger<E, X, L, S> {
                     source,
                 })?;
             train_loss = stats.loss;
+            dropout_rates = stats.dropout_rates;
         }
 
         // 4. Evaluate the greedy learner on held-out seeds.
@@ -338,6 +340,7 @@ impl<E: Env, X: Expert, L: Learner, S: Selector> QeDagger<E, X, L, S> {
             eval_mean_length: eval.map(|e| e.mean_length),
             mean_utility: selection.mean_utility(),
             train_loss,
+            dropout_rates,
             wall_seconds: self.elapsed(),
         })
     }

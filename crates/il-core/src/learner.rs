@@ -19,6 +19,9 @@ pub struct UpdateStats {
     pub loss: Option<f64>,
     /// Gradient steps (or whatever unit the learner trains in) taken in this update.
     pub steps: usize,
+    /// The dropout rates the learner learned, one per layer, after this update (concrete
+    /// dropout); empty for a learner without learned rates.
+    pub dropout_rates: Vec<f64>,
 }
 
 /// A learner: a policy that is trained on the labelled set and, optionally, can predict as a

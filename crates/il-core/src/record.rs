@@ -36,6 +36,10 @@ pub struct IterationRecord {
     pub mean_utility: Option<f64>,
     /// The learner's training loss of this update, if it reports one.
     pub train_loss: Option<f64>,
+    /// The dropout rates the learner learned in this update, one per layer (concrete dropout);
+    /// empty, and absent from the line, otherwise.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub dropout_rates: Vec<f64>,
     /// Seconds since the run started (including time before a resume).
     pub wall_seconds: f64,
 }
@@ -46,5 +50,29 @@ impl IterationRecord {
         // A record holds only numbers and options of numbers; non-finite floats are written as
         // null by serde_json, so this cannot fail.
         serde_json::to_string(self).unwrap_or_else(|e| unreachable!("record serialisation: {e}"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const OLD_LINE: &str = r#"{"iteration":2,"total_queries":22,"queries":1,"labelled":22,"beta":0.0,"budget":1,"train_return":-50.0,"train_steps":50,"train_success":0.0,"eval_mean_return":-50.0,"eval_success_rate":0.0,"eval_mean_length":50.0,"mean_utility":0.03,"train_loss":-127.0,"wall_seconds":0.44}"#;
+
+    #[test]
+    fn a_line_without_learned_rates_reads_and_writes_back_unchanged() {
+        let r: IterationRecord = serde_json::from_str(OLD_LINE).unwrap();
+        assert!(r.dropout_rates.is_empty());
+        assert_eq!(r.to_json_line(), OLD_LINE);
+    }
+
+    #[test]
+    fn learned_rates_are_written_and_read_back_exactly() {
+        let mut r: IterationRecord = serde_json::from_str(OLD_LINE).unwrap();
+        r.dropout_rates = vec![0.1, 1.5e-12, 0.0];
+        let line = r.to_json_line();
+        assert!(line.contains(r#""dropout_rates":[0.1,1.5e-12,0.0]"#), "{line}");
+        let back: IterationRecord = serde_json::from_str(&line).unwrap();
+        assert_eq!(back, r);
     }
 }

@@ -345,7 +345,15 @@ impl NetLearner {
                 value: l,
             });
         }
-        Ok(UpdateStats { loss, steps })
+        let dropout_rates = match self.config().dropout {
+            DropoutConfig::Concrete { .. } => self.drop_rates().iter().map(|r| f64::from(r.rate)).collect(),
+            DropoutConfig::None | DropoutConfig::Mc { .. } => Vec::new(),
+        };
+        Ok(UpdateStats {
+            loss,
+            steps,
+            dropout_rates,
+        })
     }
 
     /// Deterministic predictions (dropout off) for `states`: class probabilities or action means

@@ -109,8 +109,12 @@ fn concrete_drop_rates_fall_as_the_labelled_set_grows() {
         config.training.epochs = 1000;
         config.training.learning_rate = 3e-3;
         let mut learner = NetLearner::new(config, 9).unwrap();
-        learner.update(&set(&points), &mut rng(22)).unwrap();
-        learner.drop_rates()
+        let stats = learner.update(&set(&points), &mut rng(22)).unwrap();
+        let rates = learner.drop_rates();
+        // The update reports the rates it learned (they go into the run's records).
+        let reported: Vec<f32> = stats.dropout_rates.iter().map(|&r| r as f32).collect();
+        assert_eq!(reported, rates.iter().map(|d| d.rate).collect::<Vec<_>>());
+        rates
     };
     let small = rates_after(16);
     let large = rates_after(4096);
@@ -405,6 +409,9 @@ fn mse_head_has_no_log_variance_and_plain_rates() {
     let rates = l.drop_rates();
     assert_eq!(rates.len(), 3, "{rates:?}");
     assert!(rates.iter().all(|r| r.rate == 0.05));
+    // Fixed rates are not learned, so an update reports none.
+    let data = set(&[(vec![0.1; 28], Action::Continuous(vec![0.5, -0.5, 0.0, 1.0]))]);
+    assert!(l.update(&data, &mut rng(2)).unwrap().dropout_rates.is_empty());
     let obs = Observation::vector(vec![0.1; 28]);
     let Committee::Gaussian(g) = l.committee(&[&obs], &mut rng(1)).unwrap() else {
         panic!("gaussian committee expected")

@@ -100,7 +100,8 @@ impl<U: Utility> Selector for TopB<U> {
 }
 
 /// The `budget` states of highest utility among the learner-driven states of `pool`, best first;
-/// ties go to the earlier state. All of them when there are no more than `budget`.
+/// ties go to the later state, as in the original (see [`top_b`]). All of them when there are no
+/// more than `budget`.
 pub fn select_top<U: Utility + ?Sized>(
     utility: &mut U,
     pool: &Pool,
@@ -132,11 +133,15 @@ pub fn select_top<U: Utility + ?Sized>(
 }
 
 /// The `budget` best of `states` by `values` (same length, no NaN), best first, ties to the
-/// earlier state.
+/// later state.
+///
+/// The original picks with `np.argpartition(utilities, -B)[-B:]`, which among equal utilities
+/// returns the last ones of the roll-out: with every utility equal (a committee whose dropout
+/// rates have fallen to zero agrees exactly everywhere) it labels the roll-out's last state, not
+/// its first. Measured on numpy 1.26.4 for roll-outs of up to 400 states (docs/specs/protocol.md).
 pub fn top_b(states: &[usize], values: &[f64], budget: usize) -> Selection {
     let mut order: Vec<usize> = (0..states.len()).collect();
-    // A stable sort keeps pool order among equal utilities, so ties are deterministic.
-    order.sort_by(|&a, &b| values[b].total_cmp(&values[a]));
+    order.sort_by(|&a, &b| values[b].total_cmp(&values[a]).then(b.cmp(&a)));
     Selection {
         picks: order
             .into_iter()
@@ -154,10 +159,21 @@ mod tests {
     use super::*;
 
     #[test]
-    fn top_b_ranks_by_utility_and_breaks_ties_by_pool_order() {
+    fn top_b_ranks_by_utility_and_breaks_ties_towards_the_later_state() {
         let s = top_b(&[10, 11, 12, 13], &[0.5, 0.9, 0.5, 0.1], 3);
-        assert_eq!(s.indices(), vec![11, 10, 12]);
+        assert_eq!(s.indices(), vec![11, 12, 10]);
         assert_eq!(s.picks[0].utility, Some(0.9));
         assert_eq!(top_b(&[4, 5], &[1.0, 2.0], 10).indices(), vec![5, 4]);
+    }
+
+    #[test]
+    fn a_committee_that_agrees_everywhere_labels_the_last_state_as_the_original() {
+        // numpy 1.26.4: np.argpartition(np.zeros(50), -1)[-1:] == [49], [-3:] == [47, 48, 49].
+        let states: Vec<usize> = (0..50).collect();
+        let zeros = vec![0.0; 50];
+        assert_eq!(top_b(&states, &zeros, 1).indices(), vec![49]);
+        let mut three = top_b(&states, &zeros, 3).indices();
+        three.sort_unstable();
+        assert_eq!(three, vec![47, 48, 49]);
     }
 }

@@ -154,6 +154,7 @@ impl Learner for Still {
         Ok(UpdateStats {
             loss: Some(0.5),
             steps: 1,
+            dropout_rates: Vec::new(),
         })
     }
 }
