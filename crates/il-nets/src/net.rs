@@ -110,8 +110,7 @@ impl Dense {
     /// The concrete-dropout rate, if this layer has one.
     pub fn rate(&self) -> Option<f32> {
         let logit = self.p_logit.as_ref()?.val().into_data().try_to_vec::<f32>().ok()?[0];
-        // In f64, so that a rate far below f32's `exp` range (logit < -88) is not rounded to 0.
-        Some((1.0 / (1.0 + (-f64::from(logit)).exp())) as f32)
+        Some(1.0 / (1.0 + (-logit).exp()))
     }
 }
 
