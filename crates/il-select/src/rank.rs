@@ -135,10 +135,11 @@ pub fn select_top<U: Utility + ?Sized>(
 /// The `budget` best of `states` by `values` (same length, no NaN), best first, ties to the
 /// later state.
 ///
-/// The original picks with `np.argpartition(utilities, -B)[-B:]`, which among equal utilities
-/// returns the last ones of the roll-out: with every utility equal (a committee whose dropout
-/// rates have fallen to zero agrees exactly everywhere) it labels the roll-out's last state, not
-/// its first. Measured on numpy 1.26.4 for roll-outs of up to 400 states (docs/specs/protocol.md).
+/// The original picks with `np.argpartition(utilities, -B)[-B:]`, which with B = 1 returns the
+/// last of equal maxima: with every utility equal (a committee whose dropout rates have fallen to
+/// zero agrees exactly everywhere) it labels the roll-out's last state, not its first. Measured
+/// on numpy 1.26.4 for roll-outs of up to 400 states (docs/specs/protocol.md). For B > 1 numpy's
+/// choice among ties depends on its version; this takes the last B.
 pub fn top_b(states: &[usize], values: &[f64], budget: usize) -> Selection {
     let mut order: Vec<usize> = (0..states.len()).collect();
     order.sort_by(|&a, &b| values[b].total_cmp(&values[a]).then(b.cmp(&a)));
@@ -168,7 +169,8 @@ mod tests {
 
     #[test]
     fn a_committee_that_agrees_everywhere_labels_the_last_state_as_the_original() {
-        // numpy 1.26.4: np.argpartition(np.zeros(50), -1)[-1:] == [49], [-3:] == [47, 48, 49].
+        // numpy 1.26.4: np.argpartition(np.zeros(50), -1)[-1:] == [49]. With B = 3 numpy 2.4.6
+        // gives [47, 48, 49] and 1.26.4 [14, 17, 49]; ours takes the last three.
         let states: Vec<usize> = (0..50).collect();
         let zeros = vec![0.0; 50];
         assert_eq!(top_b(&states, &zeros, 1).indices(), vec![49]);
