@@ -321,8 +321,13 @@ impl Body {
 
     /// `b2Body::ApplyLinearImpulse`: `impulse` at the world `point`, at once on the velocities.
     pub fn apply_impulse(&mut self, impulse: Vec2, point: Vec2) {
+        self.apply_impulse_at(impulse, point - self.c);
+    }
+
+    /// `impulse` at `r` from the centre of mass, at once on the velocities (the solver's form).
+    pub fn apply_impulse_at(&mut self, impulse: Vec2, r: Vec2) {
         self.v += self.inv_mass * impulse;
-        self.w += self.inv_i * (point - self.c).cross(impulse);
+        self.w += self.inv_i * r.cross(impulse);
     }
 
     /// The velocity of the body's material point at `r` from its centre of mass.

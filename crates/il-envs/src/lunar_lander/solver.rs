@@ -422,8 +422,7 @@ impl World {
             let tangent = c.normal.cross_scalar(1.0);
             for p in &c.points[..c.velocity_points] {
                 let impulse = p.normal_impulse * c.normal + p.tangent_impulse * tangent;
-                body.w += body.inv_i * p.r.cross(impulse);
-                body.v += body.inv_mass * impulse;
+                body.apply_impulse_at(impulse, p.r);
             }
         }
     }
@@ -443,8 +442,7 @@ impl World {
                 p.tangent_impulse = new;
                 change = change.max(lambda.abs());
                 let impulse = lambda * tangent;
-                body.v += body.inv_mass * impulse;
-                body.w += body.inv_i * p.r.cross(impulse);
+                body.apply_impulse_at(impulse, p.r);
             }
             if c.velocity_points == 1 {
                 let p = &mut c.points[0];
@@ -454,8 +452,7 @@ impl World {
                 p.normal_impulse = new;
                 change = change.max(lambda.abs());
                 let impulse = lambda * normal;
-                body.v += body.inv_mass * impulse;
-                body.w += body.inv_i * p.r.cross(impulse);
+                body.apply_impulse_at(impulse, p.r);
                 continue;
             }
             // The two-point block solver (Box2D's cases 1 to 4 of the LCP).
