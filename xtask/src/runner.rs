@@ -173,10 +173,13 @@ pub fn run(
         wall_seconds: state.elapsed_seconds,
         final_eval_return: last_evaluated.as_ref().and_then(|r| r.eval_mean_return),
         final_eval_success: last_evaluated.as_ref().and_then(|r| r.eval_success_rate),
+        // Whole microseconds: a 16-digit decimal, which serde_json reads back to the same f64
+        // (a 17-digit one, as `as_secs_f64` can give, it may read one ulp off), so a finished
+        // run's summary read from done.json equals the one it returned.
         finished_unix: std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .ok()
-            .map(|d| d.as_secs_f64()),
+            .map(|d| d.as_micros() as f64 / 1e6),
     };
     out.sync_data()
         .with_context(|| format!("cannot flush {}", records_path.display()))?;
