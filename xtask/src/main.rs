@@ -33,6 +33,11 @@ use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
 
+/// mimalloc keeps the memory burn frees for the next operation, where glibc's malloc hands the
+/// large tensor buffers back to the kernel and faults them in again (the root `Cargo.toml`).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// The qe-dagger orchestrator.
 #[derive(Debug, Parser)]
 #[command(name = "cargo xtask", bin_name = "cargo xtask", version, about)]

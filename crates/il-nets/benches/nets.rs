@@ -12,6 +12,10 @@ use il_core::{Action, Check, Driver, LabelledSet, Learner, Observation, Policy, 
 use il_nets::{Backend, NetConfig, NetLearner};
 use rand::{RngExt, SeedableRng};
 
+/// The allocator `cargo xtask` runs the nets with, so these figures are the reproduction's.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// A learner of the thesis's experiments, as `data/experiments` defines it: the defaults of figure
 /// `figure`, with method `method`'s overrides when given.
 fn experiment_learner(figure: &str, method: Option<&str>) -> NetConfig {
