@@ -95,7 +95,7 @@ fn substitutes(env: &str) -> Vec<Deviation> {
                 v.push(d(
                     "observation and learner",
                     "84x84x4 frames, Nature-CNN learner",
-                    "55 state features, 3 x 256 MLP learner",
+                    "74 state features (positions from the cannon, the game's look-ahead of the bombs and of a shot), 3 x 256 MLP learner",
                     "the CNN committee is too slow on a 2-core CPU; `--figure invaders-pixels` runs \
                      the pixel version",
                 ));

@@ -95,7 +95,7 @@ fn golden_expert_hashes() {
         ("fetch-push", 2, 0x9901_5a45_7648_413b),
         ("fetch-pick-and-place", 2, 0x3c1c_a574_d5d2_d30e),
         ("invaders", 1, 0xfb92_dcc1_d920_0774),
-        ("invaders-state", 1, 0x7055_ee49_f484_9f3e),
+        ("invaders-state", 2, 0xdca6_f4ff_150b_9626),
     ];
     // Only the compiled-in tasks (all of them with the default features).
     let golden: Vec<(&str, u32, u64)> = golden

@@ -180,8 +180,9 @@ static TASKS: [Task; 9] = [
     },
     Task {
         name: "invaders-state",
-        revision: 1,
-        summary: "the same Invaders game with a compact feature-vector observation, 6 discrete actions",
+        // 2: 74 features measured from the cannon, with the game's look-ahead (were 55).
+        revision: 2,
+        summary: "the same Invaders game with a compact feature-vector observation (74 values, positions from the cannon, the game's look-ahead of bombs and shot), 6 discrete actions",
         expert_summary: "the same scripted Invaders player",
         feature: Some("invaders"),
         makers: makers!("invaders", crate::Invaders::state_features(), crate::InvadersExpert),

@@ -83,6 +83,12 @@ fn safety(d: &Danger, x0: i32) -> (Vec<[bool; SPAN]>, [bool; 3]) {
     (safe, first)
 }
 
+/// Whether each first move of the cannon (stay, right, left) leaves some way to avoid every
+/// falling bomb over the look-ahead, by the game's own fall of the bombs.
+pub(crate) fn safe_first_moves(s: &InvadersState) -> [bool; 3] {
+    safety(&danger(s), s.cannon_x).1
+}
+
 /// The Atari action (0 NOOP, 1 FIRE, 2 RIGHT, 3 LEFT, 4 RIGHTFIRE, 5 LEFTFIRE) the expert takes.
 fn act(s: &InvadersState) -> usize {
     if !s.cannon_active() {

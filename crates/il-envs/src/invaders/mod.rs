@@ -4,11 +4,13 @@
 //!
 //! The game rules are in `game` (the formation in `formation`, the look-ahead in `forecast`),
 //! the native frame in `render`, the resize in `preprocess`. The learner sees stacked frames
-//! ([`ObsKind::Pixels`], the default) or a compact feature vector ([`ObsKind::State`]); the
-//! expert (`expert`) always sees the whole game state, encoded by `expert_obs`.
+//! ([`ObsKind::Pixels`], the default) or a compact feature vector ([`ObsKind::State`],
+//! `features`); the expert (`expert`) always sees the whole game state, encoded by
+//! `expert_obs`.
 
 mod expert;
 mod expert_obs;
+mod features;
 mod forecast;
 mod formation;
 mod game;
@@ -27,9 +29,8 @@ use std::sync::Arc;
 use il_core::rand::{RngExt, SeedableRng};
 use il_core::{Action, Env, EnvError, Observation, Reset, SeededRng, Space, Step};
 
-use game::{
-    CANNON_MAX, CANNON_MIN, COLS, HEIGHT, Input, MAX_BOMBS, MYSTERY_GAP, ROWS, SHIELD_COLS, SHIELD_ROWS, WIDTH,
-};
+use features::{STATE_FEATURES, features};
+use game::{HEIGHT, Input, MYSTERY_GAP, WIDTH};
 use preprocess::{Preprocess, SIZE};
 
 /// Frames per agent step.
@@ -45,16 +46,15 @@ pub const STICKY_ACTIONS: f64 = 0.25;
 pub(crate) const MAX_STEPS: usize = 27_000;
 /// The actions, in the Atari order.
 pub(crate) const ACTIONS: [&str; 6] = ["NOOP", "FIRE", "RIGHT", "LEFT", "RIGHTFIRE", "LEFTFIRE"];
-/// Length of the compact feature vector of [`ObsKind::State`].
-pub(crate) const STATE_FEATURES: usize = 8 + 3 * MAX_BOMBS + 2 * COLS + 5 + 3 * 4;
 
 /// What the learner observes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ObsKind {
     /// The last 4 processed frames, shape `[4, 84, 84]`, u8 frames read as `byte / 255`.
     Pixels,
-    /// A compact feature vector of 55 values in `[-1, 1]`: the cannon, the shot, lives, wave,
-    /// the mystery ship, the bombs, each column's lowest invader, the formation and the shields.
+    /// A compact feature vector of 74 values in `[-1, 1]`: the cannon, the shot, the bombs,
+    /// each column's lowest invader, the formation and the mystery ship (positions from the
+    /// cannon), the game's look-ahead of the bombs and of a shot, and the shields (`features`).
     State,
 }
 
@@ -249,65 +249,6 @@ impl Invaders {
     fn expert_obs(&self) -> Observation {
         Observation::vector(self.state.to_expert_obs())
     }
-}
-
-/// The compact features of a state, each in `[-1, 1]`: the cannon (x, in play), the shot
-/// (in flight, x, y), lives, wave, the mystery ship (crossing, x), the bombs (in flight, x, y),
-/// each column's lowest invader (any alive, bottom y), the formation (x, y, direction, share
-/// alive, march clock), and the intact share of each quarter of each shield.
-pub(crate) fn features(s: &InvadersState) -> Vec<f32> {
-    let (w, h) = (WIDTH as f32, HEIGHT as f32);
-    let b = |x: bool| if x { 1.0 } else { 0.0 };
-    let mut v = Vec::with_capacity(STATE_FEATURES);
-    let (sx, sy) = s.shot.unwrap_or((0, 0));
-    let (mx, _) = s.mystery.unwrap_or((0, 0));
-    v.extend([
-        (s.cannon_x - CANNON_MIN) as f32 / (CANNON_MAX - CANNON_MIN) as f32,
-        b(s.cannon_active()),
-        b(s.shot.is_some()),
-        sx as f32 / w,
-        sy as f32 / h,
-        s.lives as f32 / game::LIVES as f32,
-        (s.wave.min(10) as f32) / 10.0,
-        if s.mystery.is_some() {
-            (mx as f32 / w).clamp(-1.0, 1.0)
-        } else {
-            -1.0
-        },
-    ]);
-    for bomb in &s.bombs {
-        let (x, y) = bomb.unwrap_or((0, 0));
-        v.extend([b(bomb.is_some()), x as f32 / w, y as f32 / h]);
-    }
-    let f = &s.formation;
-    for c in 0..COLS {
-        let low = f.lowest(c);
-        v.extend([
-            b(low.is_some()),
-            low.map_or(0.0, |r| (f.row_y(r) + game::INVADER_H) as f32 / h),
-        ]);
-    }
-    v.extend([
-        f.x as f32 / w,
-        f.y as f32 / h,
-        f.dir as f32,
-        f.count() as f32 / (ROWS * COLS) as f32,
-        (f.timer as f32 / formation::march_interval(f.count(), s.wave) as f32).min(1.0),
-    ]);
-    for shield in &s.shields {
-        for q in 0..4 {
-            let cols = 2 * q..2 * q + 2;
-            let mut intact = 0;
-            for r in 0..SHIELD_ROWS {
-                for c in cols.clone() {
-                    intact += (shield >> (r * SHIELD_COLS + c) & 1) as u32;
-                }
-            }
-            v.push(intact as f32 / (2 * SHIELD_ROWS) as f32);
-        }
-    }
-    debug_assert_eq!(v.len(), STATE_FEATURES);
-    v
 }
 
 impl Env for Invaders {

@@ -258,7 +258,7 @@ fn pixel_observations_are_four_shared_84x84_frames_in_the_unit_range() {
     assert!(r.obs.to_vec().iter().all(|v| (-1.0..=1.0).contains(v)));
     assert_eq!(r.expert_obs.len(), InvadersState::EXPERT_OBS_LEN);
     // The lengths the README states.
-    assert_eq!((STATE_FEATURES, InvadersState::EXPERT_OBS_LEN), (55, 217));
+    assert_eq!((STATE_FEATURES, InvadersState::EXPERT_OBS_LEN), (74, 217));
 }
 
 #[test]
@@ -388,7 +388,7 @@ fn trajectory_hash(kind: ObsKind) -> u64 {
 
 #[test]
 fn the_same_seed_gives_a_bit_identical_trajectory() {
-    const GOLDEN: [u64; 2] = [0xc25f_9a7c_0b3d_f05a, 0xa75b_c49e_67f1_fe2a];
+    const GOLDEN: [u64; 2] = [0xc25f_9a7c_0b3d_f05a, 0x79dd_c231_4b46_7625];
     let got = [trajectory_hash(ObsKind::Pixels), trajectory_hash(ObsKind::State)];
     assert_eq!(
         got,
