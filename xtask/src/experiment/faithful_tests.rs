@@ -43,10 +43,9 @@ fn every_update_trains_10_full_epochs_of_32_with_adam_at_1e_3_and_is_evaluated()
             assert_eq!(l.max_episode_steps, None, "{at}: whole episodes");
             assert_eq!(l.episodes_per_iteration, 1, "{at}");
         }
-        // 5 seeds, but for Invaders, where the thesis ran one: 3 from its state, 1 from pixels,
-        // what a 2-core CPU runs in a session.
+        // 5 seeds, but for Invaders from pixels (the thesis ran one): 1, what a 2-core CPU runs
+        // in a session.
         let seeds = match f.config.id.as_str() {
-            "invaders" => 3,
             "invaders-pixels" => 1,
             _ => 5,
         };
