@@ -3,7 +3,7 @@
 
 use il_core::{Action, Expert, ExpertError, Query};
 
-use super::forecast::{FLIGHT_FRAMES, ShotEnd};
+use super::forecast::{FLIGHT_FRAMES, Forecast, ShotEnd};
 use super::game::{
     CANNON_MAX, CANNON_MIN, CANNON_W, INVADER_H, InvadersState, MAX_BOMBS, bomb_overlaps_cannon, bomb_speed,
 };
@@ -89,6 +89,12 @@ pub(crate) fn safe_first_moves(s: &InvadersState) -> [bool; 3] {
     safety(&danger(s), s.cannon_x).1
 }
 
+/// Whether a shot fired now, from where the cannon is after move `m` (0, +1, -1), would score,
+/// by `forecast` (at least `FLIGHT_FRAMES` long).
+pub(crate) fn shot_scores_after(s: &InvadersState, forecast: &Forecast, m: i32) -> bool {
+    forecast.shot(s, clamp(s.cannon_x + m) + CANNON_W / 2, 0).0.points() > 0
+}
+
 /// The Atari action (0 NOOP, 1 FIRE, 2 RIGHT, 3 LEFT, 4 RIGHTFIRE, 5 LEFTFIRE) the expert takes.
 fn act(s: &InvadersState) -> usize {
     if !s.cannon_active() {
@@ -133,7 +139,7 @@ fn act(s: &InvadersState) -> usize {
         _ => 2,
     };
     let m = order.into_iter().find(|&m| first[idx(m)]).unwrap_or(want);
-    let fire = s.shot.is_none() && forecast.shot(s, clamp(x0 + m) + CANNON_W / 2, 0).0.points() > 0;
+    let fire = s.shot.is_none() && shot_scores_after(s, &forecast, m);
     match (m, fire) {
         (0, false) => 0,
         (0, true) => 1,

@@ -7,7 +7,7 @@
 //! score. Horizontal positions are taken from the cannon's middle (where its shot leaves), as
 //! a fraction of the screen's width, so "the column above me" is one value near 0.
 
-use super::expert::safe_first_moves;
+use super::expert::{safe_first_moves, shot_scores_after};
 use super::forecast::FLIGHT_FRAMES;
 use super::formation::march_interval;
 use super::game::{
@@ -79,10 +79,7 @@ pub(crate) fn features(s: &InvadersState) -> Vec<f32> {
     v.extend([b(s.mystery.is_some()), from_cannon(mx + MYSTERY_W / 2)]);
     v.extend(safe_first_moves(s).map(b));
     let forecast = s.forecast(FLIGHT_FRAMES);
-    for m in MOVES {
-        let x = (s.cannon_x + m).clamp(CANNON_MIN, CANNON_MAX) + CANNON_W / 2;
-        v.push(b(forecast.shot(s, x, 0).0.points() > 0));
-    }
+    v.extend(MOVES.map(|m| b(shot_scores_after(s, &forecast, m))));
     for shield in &s.shields {
         for q in 0..4 {
             let cols = 2 * q..2 * q + 2;
