@@ -12,6 +12,7 @@ use il_core::{Frame, Observation};
 /// the newest of the four stacked frames, 4 times enlarged.
 pub fn draw_observation(task: &str, obs: &Observation) -> Option<Frame> {
     let v = obs.to_vec();
+    #[cfg(feature = "fetch")]
     let f = |i: usize| f64::from(v[i]);
     match (task, v.len()) {
         ("point-mass" | "point-mass-continuous", 4) => Some(crate::point_mass::draw([v[0], v[1]], [v[2], v[3]])),
