@@ -106,6 +106,11 @@ fn finished_run(name: &str, config: &serde_json::Value, seed: u64) -> std::path:
 
 #[test]
 fn learner_health_reads_the_same_errors_and_variances_as_the_learner_predicts() {
+    // Nothing but the comparison is asserted here, so without numpy there is nothing to run.
+    if !has_numpy() {
+        eprintln!("skipped: python3 with numpy is not available here");
+        return;
+    }
     let c = serde_json::json!({
         "label": "health", "env": "point-mass-continuous", "selector": {"name": "uniform"},
         "loop": {"iterations": 8, "eval_episodes": 1, "budget": {"kind": "constant", "per_iteration": 4}},
@@ -147,11 +152,6 @@ fn learner_health_reads_the_same_errors_and_variances_as_the_learner_predicts() 
                 right_n[d] += 1;
             }
         }
-    }
-    if !has_numpy() {
-        eprintln!("skipped the Python half: python3 with numpy is not available here");
-        std::fs::remove_dir_all(out.parent().unwrap()).unwrap();
-        return;
     }
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../python/learner_health.py");
     let o = Command::new("python3")
