@@ -2,10 +2,12 @@
 //! thesis, generated from the run configs, the protocol and the code's options, never typed per
 //! report.
 //!
-//! Three sources: what this project substitutes for the original's environments and experts (a
+//! Four sources: what this project substitutes for the original's environments and experts (a
 //! fact of each registered env), the options whose value differs from the original's behaviour
-//! (read from each run config), and every setting in which the chosen protocol's configs differ
-//! from the `thesis` protocol's (which follows the original code).
+//! (read from each run config), what the figure's `figure.json` states in `deviations` (what no
+//! run config shows, such as the training of the runs the thesis's plot reads), and every setting
+//! in which the chosen protocol's configs differ from the `thesis` protocol's (which follows the
+//! original code).
 
 use std::collections::BTreeMap;
 
@@ -183,6 +185,20 @@ pub fn of_figure(figure: &CheckedFigure, protocol: ProtocolName, seeds: usize) -
             why,
         });
     }
+    // What the figure states (differences no run config shows).
+    for d in &figure.config.deviations {
+        out.push(Deviation {
+            what: d.what.clone(),
+            original: d.original.clone(),
+            ours: d.ours.clone(),
+            methods: if d.methods.is_empty() {
+                "all".into()
+            } else {
+                d.methods.join(", ")
+            },
+            why: d.why.clone(),
+        });
+    }
     // The protocol against the thesis protocol.
     let thesis = figure.config.protocols.get(ProtocolName::Thesis);
     if protocol != ProtocolName::Thesis || seeds != thesis.seeds {
@@ -259,7 +275,14 @@ mod tests {
         let whats: Vec<&str> = d.iter().map(|d| d.what.as_str()).collect();
         assert!(whats.contains(&"environment") && whats.contains(&"expert"), "{whats:?}");
         let bound = d.iter().find(|d| d.what == "learner.head.log_var_min").unwrap();
-        assert_eq!(bound.methods, "uncertainty, uncertainty-density, uniform-concrete");
+        // Every line of the thesis's PickAndPlace figure has the heteroscedastic learner; the MSE
+        // learner's two reference runs have no log-variance.
+        assert_eq!(
+            bound.methods,
+            "dagger-concrete, uniform-concrete, uncertainty, uncertainty-density"
+        );
+        let stated = d.iter().find(|d| d.what == "learning rate and length scale").unwrap();
+        assert_eq!(stated.methods, bound.methods, "stated for the thesis's lines");
         assert!(
             !whats.iter().any(|w| w.starts_with("loop.") || w.starts_with("seeds")),
             "{whats:?}"
@@ -300,7 +323,10 @@ mod tests {
         assert_eq!(find("seeds per method").unwrap().ours, "1");
         let steps = find("learner.training.max_steps").expect("quick caps the training");
         assert_eq!(steps.ours, "10");
-        assert_eq!(steps.methods, "dagger, uniform, qbc, qbc-density");
+        assert_eq!(
+            steps.methods,
+            "dagger, uniform, qbc, qbc-density, dagger-20-epochs, uniform-2-epochs, qbc-2-epochs, qbc-density-2-epochs"
+        );
         assert!(d.iter().any(|d| d.what == "loop.max_queries"), "{d:#?}");
     }
 }

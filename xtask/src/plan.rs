@@ -181,7 +181,12 @@ mod tests {
             assert_eq!(run.params().eval_every, 1, "evaluated after every update");
         }
         let queries: Vec<_> = p.figures[0].runs.iter().map(|r| r.params().max_queries).collect();
-        assert_eq!(queries, [Some(3500), Some(1000), Some(1000), Some(1000)]);
+        let (dagger, qe) = (Some(3500), Some(1000));
+        assert_eq!(
+            queries,
+            [dagger, qe, qe, qe, dagger, qe, qe, qe],
+            "LunarLander with its references"
+        );
     }
 
     #[test]

@@ -387,12 +387,12 @@ mod tests {
     fn the_shards_of_a_plan_cover_its_jobs_once() {
         let p = quick_lunar_lander();
         let all: Vec<String> = jobs_of(&p, Duration::ZERO).iter().map(Job::name).collect();
-        assert_eq!(all.len(), 1 + 4, "the expert baseline and one seed of four methods");
+        assert_eq!(all.len(), 1 + 8, "the expert baseline and one seed of eight methods");
         let mut merged: Vec<String> = (1..=3)
             .flat_map(|i| shard(jobs_of(&p, Duration::ZERO), (i, 3)))
             .map(|j| j.name())
             .collect();
-        assert_eq!(shard(jobs_of(&p, Duration::ZERO), (1, 3)).len(), 2);
+        assert_eq!(shard(jobs_of(&p, Duration::ZERO), (1, 3)).len(), 3);
         merged.sort();
         let mut sorted = all.clone();
         sorted.sort();

@@ -11,7 +11,8 @@
 //! and a run folder:
 //!
 //! ```text
-//!   config.json          the merged, checked run config as run
+//!   config.json          the merged, checked run config as run (its label as it was then:
+//!                        a method renamed since keeps its runs)
 //!   lock                 held (flock) by the process running it; free when that process ends
 //!   records.jsonl        one IterationRecord per line, its run's id first ("run":
 //!                        "<figure>/<method>/seed-<s>"), appended and flushed per iteration
@@ -305,13 +306,13 @@ impl RunDir {
         self.dir.join("learner.bin")
     }
 
-    /// Whether `config.json` holds `config`, task revisions included (see
-    /// `RunConfig::from_written`).
+    /// Whether `config.json` holds a run of `config`, task revisions included (see
+    /// `RunConfig::from_written`), whatever its label (`RunConfig::same_run_as`).
     pub fn holds_config(&self, config: &crate::experiment::RunConfig) -> bool {
         std::fs::read_to_string(self.config_path())
             .ok()
             .and_then(|text| crate::experiment::RunConfig::from_written(&text))
-            .is_some_and(|written| written == *config)
+            .is_some_and(|written| written.same_run_as(config))
     }
 
     /// Whether the run has finished.

@@ -71,7 +71,7 @@ pub fn run(
     let mut parts = run.parts()?;
     warn_if_labels_may_not_fit(run, parts.env.as_mut(), seed, path)?;
     let checkpoint_path = dir.checkpoint_path();
-    let resume = match read_checkpoint(dir, &config_json) {
+    let resume = match read_checkpoint(dir, run.config()) {
         Ok(resume) => resume,
         Err(e) => {
             let aside = path.join("checkpoint.bin.unreadable");
@@ -245,7 +245,7 @@ fn different_config(path: &Path, old: &str, config: &RunConfig) -> String {
 /// has one that cannot be trusted.
 fn read_checkpoint(
     dir: &RunDir,
-    config_json: &str,
+    config: &RunConfig,
 ) -> anyhow::Result<Option<(NetLearner, il_core::LoopState, il_core::LabelledSet)>> {
     let checkpoint_path = dir.checkpoint_path();
     if !checkpoint_path.is_file() {
@@ -254,7 +254,7 @@ fn read_checkpoint(
     let bytes =
         std::fs::read(&checkpoint_path).with_context(|| format!("cannot read {}", checkpoint_path.display()))?;
     let (header, labelled) = checkpoint::decode(&checkpoint_path, &bytes)?;
-    if header.config != config_json {
+    if !RunConfig::from_written(&header.config).is_some_and(|written| written.same_run_as(config)) {
         bail!("{} was made with a different config", checkpoint_path.display());
     }
     let learner = NetLearner::load(dir.path().join(&header.learner_file))?;
@@ -503,11 +503,17 @@ mod tests {
         // Uniform picks are scored with the QBC utility (Fig. 3.9b).
         assert!(a.iter().skip(1).all(|r| r.mean_utility.is_some()), "{a:?}");
 
-        // A finished run is skipped, and a different config in the same folder is refused.
+        // A finished run is skipped, also under a new label (a label names the method, it does
+        // not change the run), and a different config in the same folder is refused.
         let again = run(&config, 5, &whole, Duration::ZERO, 1, &mut |_| panic!("reran")).unwrap();
         assert_eq!(again, Outcome::Finished(summary.clone()));
+        let mut renamed = point_mass_config();
+        renamed.label = "renamed".into();
+        let renamed = renamed.check_as("renamed", Path::new("renamed.json")).unwrap();
+        let again = run(&renamed, 5, &whole, Duration::ZERO, 1, &mut |_| panic!("reran")).unwrap();
+        assert_eq!(again, Outcome::Finished(summary.clone()));
         let mut other = point_mass_config();
-        other.label = "other".into();
+        other.loop_config.eval_episodes = 3;
         let other = other.check_as("other", Path::new("other.json")).unwrap();
         let e = run(&other, 5, &whole, Duration::ZERO, 1, &mut |_| true)
             .unwrap_err()

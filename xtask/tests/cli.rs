@@ -98,7 +98,12 @@ fn the_quick_reproduction_writes_a_marked_report_with_plots_and_a_rerun_changes_
     assert!(run.status.success(), "{}", stderr(&run));
     // Off a terminal (stderr is a pipe here) every finished run is one plain line.
     let finished = stderr(&run).lines().filter(|l| l.starts_with("finished ")).count();
-    assert_eq!(finished, 5, "the expert baseline and 4 methods: {}", stderr(&run));
+    assert_eq!(
+        finished,
+        9,
+        "the expert baseline, 4 methods and 4 references: {}",
+        stderr(&run)
+    );
     assert!(
         stderr(&run).contains("lunar-lander/uniform/seed-0 in "),
         "{}",
@@ -108,6 +113,17 @@ fn the_quick_reproduction_writes_a_marked_report_with_plots_and_a_rerun_changes_
     assert!(report.contains("QUICK RUN"), "the quick report is marked as such");
     assert!(report.contains("Figure 3.8: LunarLander"), "{report}");
     assert!(report.contains("| QE-DAgger, uniform |"), "{report}");
+    // A reference that stands for a line of the thesis trained another way is compared with
+    // that line's thesis number, and its verdict is no disagreement of the figure.
+    let row = report
+        .lines()
+        .find(|l| l.starts_with("| QE-DAgger, uniform, 2 epochs per update *(reference:"))
+        .unwrap_or_else(|| panic!("{report}"));
+    assert!(
+        row.contains("compared with the thesis's `uniform`") && row.contains("| ~200 |"),
+        "{row}"
+    );
+    assert!(!row.contains("**") && !row.contains("cause:"), "{row}");
     for panel in ["reward", "reward-zoom"] {
         let svg = std::fs::read_to_string(out.join(format!("figures/lunar-lander-{panel}.svg"))).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("QE-DAgger, uniform"), "{panel}");
@@ -119,7 +135,7 @@ fn the_quick_reproduction_writes_a_marked_report_with_plots_and_a_rerun_changes_
     let again = quick(&[]);
     assert!(again.status.success(), "{}", stderr(&again));
     assert!(
-        stderr(&again).contains("5 finished already, 0 to do"),
+        stderr(&again).contains("9 finished already, 0 to do"),
         "{}",
         stderr(&again)
     );

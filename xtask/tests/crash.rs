@@ -216,7 +216,7 @@ fn shards_run_at_once_on_one_folder_some_killed_write_what_one_process_writes() 
     let o = output(quick(&shared, &[]));
     let e = String::from_utf8_lossy(&o.stderr).to_string();
     assert!(o.status.success(), "{e}");
-    assert!(e.contains("5 finished already, 0 to do"), "{e}");
+    assert!(e.contains("9 finished already, 0 to do"), "{e}");
     assert_same_runs(&run_records(&shared), &run_records(&single));
     assert_eq!(
         report_without_times(&shared),

@@ -35,7 +35,14 @@ fn every_update_trains_10_full_epochs_of_32_with_adam_at_1e_3_and_is_evaluated()
         for run in &f.runs {
             let (t, l) = (&run.config().learner.training, &run.config().loop_config);
             let at = format!("{}/{}", f.config.id, run.method());
-            assert_eq!((t.epochs, t.batch_size, t.learning_rate), (10, 32, 1e-3), "{at}");
+            // LunarLander's references with the epochs the names of the thesis's plotted runs
+            // give; every other method trains the original code's 10.
+            let epochs = match (f.config.id.as_str(), run.method()) {
+                ("lunar-lander", "dagger-20-epochs") => 20,
+                ("lunar-lander", "uniform-2-epochs" | "qbc-2-epochs" | "qbc-density-2-epochs") => 2,
+                _ => 10,
+            };
+            assert_eq!((t.epochs, t.batch_size, t.learning_rate), (epochs, 32, 1e-3), "{at}");
             assert_eq!(t.max_steps, None, "{at}: full epochs");
             assert_eq!(l.eval_every, 1, "{at}: evaluated after every update");
             let episodes = if is_invaders(&f) { 1 } else { 5 };
@@ -120,6 +127,29 @@ fn l2_clipping_dropout_and_heads_are_the_originals() {
 }
 
 #[test]
+fn each_fetch_line_has_the_learner_of_the_runs_the_thesis_plots() {
+    // The original's plot scripts (docs/specs/protocol.md): Reach and PickAndPlace read
+    // concrete-dropout runs for every line; Push reads an MSE-learner DAgger and concrete-dropout
+    // QE-DAgger lines. The MSE runs beside them are references of ours.
+    let mut seen = 0;
+    for f in thesis_figures().into_iter().filter(is_fetch) {
+        for run in &f.runs {
+            let at = format!("{}/{}", f.config.id, run.method());
+            let concrete = matches!(run.config().learner.dropout, DropoutConfig::Concrete { .. });
+            let classic = run.config().selector == SelectorConfig::All;
+            if f.config.is_reference(run.method()) {
+                assert!(!concrete, "{at}: the references show the MSE learner");
+                continue;
+            }
+            let plotted = !(f.config.id == "fetch-push" && classic);
+            assert_eq!(concrete, plotted, "{at}");
+            seen += 1;
+        }
+    }
+    assert_eq!(seen, 12, "4 lines in each Fetch figure");
+}
+
+#[test]
 fn the_thesis_budgets_are_the_ones_its_claims_need() {
     let budgets = [
         ("fetch-reach", 1000, 1000),
@@ -132,7 +162,11 @@ fn the_thesis_budgets_are_the_ones_its_claims_need() {
             continue;
         };
         for run in &f.runs {
-            let want = if run.method() == "dagger" { dagger } else { qe };
+            let want = if run.config().selector == SelectorConfig::All {
+                dagger
+            } else {
+                qe
+            };
             assert_eq!(run.params().max_queries, Some(want), "{}/{}", f.config.id, run.method());
         }
     }

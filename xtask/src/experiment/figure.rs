@@ -204,6 +204,16 @@ pub struct FigureConfig {
     /// baseline.
     #[serde(default)]
     pub references: BTreeMap<String, String>,
+    /// References that stand for a line of the thesis run another way, by reference id:
+    /// `{"uniform-2-epochs": "uniform"}` compares `uniform-2-epochs` with the thesis's numbers
+    /// for `uniform` (its row gets a verdict, but no disagreement of the figure).
+    #[serde(default)]
+    pub thesis_line_of: BTreeMap<String, String>,
+    /// Differences from the original that no run config shows (such as settings of the runs the
+    /// thesis's plot reads that this figure does not follow), listed in the report's deviations
+    /// with the generated ones.
+    #[serde(default)]
+    pub deviations: Vec<DeclaredDeviation>,
     /// What every method's run config starts from: `loop` and `learner`, which each method file
     /// patches with its `overrides` (see il-experiments).
     pub defaults: serde_json::Value,
@@ -226,6 +236,23 @@ pub struct FigureConfig {
     pub in_default_run: bool,
 }
 
+/// A difference from the original that a figure states (see [`FigureConfig::deviations`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DeclaredDeviation {
+    /// What differs, e.g. `DAgger's epochs per update`.
+    pub what: String,
+    /// The original's behaviour, and where it is read from.
+    pub original: String,
+    /// Ours.
+    pub ours: String,
+    /// The method ids it concerns; empty for every method.
+    #[serde(default)]
+    pub methods: Vec<String>,
+    /// Why ours differs.
+    pub why: String,
+}
+
 fn yes() -> bool {
     true
 }
@@ -234,6 +261,12 @@ impl FigureConfig {
     /// Whether method `id` is a reference (shown for scale, not one of the thesis's methods).
     pub fn is_reference(&self, id: &str) -> bool {
         self.references.contains_key(id)
+    }
+
+    /// The method whose thesis numbers method `id`'s row is compared with: its own, or for a
+    /// reference in [`FigureConfig::thesis_line_of`] that line's.
+    pub fn thesis_line<'a>(&'a self, id: &'a str) -> &'a str {
+        self.thesis_line_of.get(id).map_or(id, String::as_str)
     }
 
     /// The method ids: the stems of the method files.
@@ -279,6 +312,33 @@ impl Check for FigureConfig {
         known(at.field("baseline"), &self.baseline)?;
         for method in self.references.keys() {
             known(at.field("references").field(method), method)?;
+        }
+        for (reference, line) in &self.thesis_line_of {
+            let at = at.field("thesis_line_of").field(reference);
+            known(at.clone(), reference)?;
+            known(at.clone(), line)?;
+            if !self.is_reference(reference) {
+                return Err(at.error(format!("{reference:?}"), "is no reference (`references`)"));
+            }
+            if self.is_reference(line) {
+                return Err(at.error(format!("{line:?}"), "is a reference, not a line of the thesis"));
+            }
+        }
+        for (i, d) in self.deviations.iter().enumerate() {
+            let at = at.field("deviations").index(i);
+            for (field, text) in [
+                ("what", &d.what),
+                ("original", &d.original),
+                ("ours", &d.ours),
+                ("why", &d.why),
+            ] {
+                if text.trim().is_empty() {
+                    return Err(at.field(field).error(format!("{text:?}"), "must not be empty"));
+                }
+            }
+            for (j, method) in d.methods.iter().enumerate() {
+                known(at.field("methods").index(j), method)?;
+            }
         }
         for (control, of) in &self.controls {
             known(at.field("controls").field(control), control)?;
@@ -332,7 +392,14 @@ impl Check for FigureConfig {
         }
         for (i, t) in self.thresholds.iter().enumerate() {
             for method in t.thesis.keys() {
-                known(at.field("thresholds").index(i).field("thesis").field(method), method)?;
+                let at = at.field("thresholds").index(i).field("thesis").field(method);
+                known(at.clone(), method)?;
+                if self.is_reference(method) {
+                    return Err(at.error(
+                        format!("{method:?}"),
+                        "is a reference (`references`), not a line of the thesis: it has no thesis number",
+                    ));
+                }
             }
             for method in t.causes.keys() {
                 known(at.field("thresholds").index(i).field("causes").field(method), method)?;
@@ -431,90 +498,4 @@ pub fn figure_ids() -> anyhow::Result<Vec<(String, bool)>> {
     }
     figures.sort();
     Ok(figures.into_iter().map(|(_, id, default)| (id, default)).collect())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn every_shipped_figure_and_method_checks() {
-        let ids: Vec<String> = figure_ids().unwrap().into_iter().map(|(id, _)| id).collect();
-        assert!(ids.contains(&"lunar-lander".to_string()), "{ids:?}");
-        for id in ids {
-            let figure = Figure::read(&experiments_dir().join(&id)).unwrap().check().unwrap();
-            assert_eq!(figure.runs.len(), figure.config.methods.len());
-            assert!(figure.runs.iter().any(|r| r.method() == figure.config.baseline));
-        }
-    }
-
-    fn lunar() -> FigureConfig {
-        crate::files::read_json(&experiments_dir().join("lunar-lander/figure.json")).unwrap()
-    }
-
-    fn error(c: &FigureConfig) -> String {
-        c.check().unwrap_err().to_string()
-    }
-
-    #[test]
-    fn figure_files_name_the_bad_field() {
-        let mut c = lunar();
-        c.baseline = "dager".into();
-        assert!(error(&c).contains("`baseline` = \"dager\""), "{}", error(&c));
-        let mut c = lunar();
-        c.methods.push("dagger.json".into());
-        assert!(
-            error(&c).contains("`methods[4]`") && error(&c).contains("twice"),
-            "{}",
-            error(&c)
-        );
-        let mut c = lunar();
-        c.panels[1].smooth = 0;
-        assert!(error(&c).contains("`panels[1].smooth` = 0"), "{}", error(&c));
-        let mut c = lunar();
-        c.protocols.quick.seeds = 0;
-        assert!(error(&c).contains("`protocols.quick.seeds` = 0"), "{}", error(&c));
-        let mut c = lunar();
-        c.protocols.budget.max_queries.remove("default");
-        let e = error(&c);
-        assert!(
-            e.contains("`protocols.budget.max_queries`") && e.contains("`uniform`"),
-            "{e}"
-        );
-        let mut c = lunar();
-        c.protocols.thesis.max_queries.insert("dager".into(), 5);
-        assert!(
-            error(&c).contains("`protocols.thesis.max_queries.dager`"),
-            "{}",
-            error(&c)
-        );
-        let mut c = lunar();
-        c.thresholds[0]
-            .thesis
-            .insert("nope".into(), ThesisValue::Reached { queries: 1.0 });
-        assert!(error(&c).contains("`thresholds[0].thesis.nope`"), "{}", error(&c));
-    }
-
-    #[test]
-    fn misspelt_fields_of_method_files_are_rejected_with_the_file_and_field() {
-        let dir = std::env::temp_dir().join(format!("qe-xtask-cfg-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        std::fs::copy(
-            experiments_dir().join("lunar-lander/figure.json"),
-            dir.join("figure.json"),
-        )
-        .unwrap();
-        let path = dir.join("bad.json");
-        std::fs::write(&path, r#"{"lable": "x", "selector": {"name": "all"}}"#).unwrap();
-        let e = format!("{:#}", RunConfig::read(&path).unwrap_err());
-        assert!(e.contains("bad.json") && e.contains("unknown field `lable`"), "{e}");
-        std::fs::write(
-            &path,
-            r#"{"label": "x", "selector": {"name": "all"}, "overrides": {"loop": {"iteratons": 3}}}"#,
-        )
-        .unwrap();
-        let e = format!("{:#}", RunConfig::read(&path).unwrap_err());
-        assert!(e.contains("bad.json") && e.contains("unknown field `iteratons`"), "{e}");
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
 }

@@ -9,6 +9,8 @@
 mod faithful_tests;
 mod figure;
 #[cfg(test)]
+mod figure_tests;
+#[cfg(test)]
 mod fuzz_tests;
 mod protocol;
 mod run;

@@ -121,6 +121,16 @@ impl RunConfig {
         Some(written)
     }
 
+    /// Whether a run of `self` is a run of `other`: every setting the same but the label, which
+    /// names the method in legends and does not change the run (so a renamed method keeps its
+    /// finished runs, and their `config.json` keeps the label they were run under).
+    pub fn same_run_as(&self, other: &RunConfig) -> bool {
+        RunConfig {
+            label: other.label.clone(),
+            ..self.clone()
+        } == *other
+    }
+
     /// The config as JSON, through its text so that f32 settings read as written (0.05, not
     /// 0.05000000074505806).
     pub fn as_written(&self) -> anyhow::Result<serde_json::Value> {

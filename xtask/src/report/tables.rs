@@ -103,10 +103,15 @@ pub(super) fn threshold_table(
     let reaches: Vec<Reach> = methods.iter().map(|m| reach(m, t.metric, level)).collect();
     for (m, r) in methods.iter().zip(&reaches) {
         let ran_to = m.common_queries();
-        let thesis = t.thesis.get(&m.method);
+        let thesis = t.thesis.get(figure.config.thesis_line(&m.method));
         let v = verdict(r.mean_curve, ran_to, thesis);
         let mut cell = verdict_cell(v);
-        let cause = v.disagrees().then(|| {
+        // A reference is no line of the thesis: its verdict informs, it is no disagreement.
+        let reference = figure.config.is_reference(&m.method);
+        if reference {
+            cell = cell.replace("**", "");
+        }
+        let cause = (v.disagrees() && !reference).then(|| {
             t.causes
                 .get(&m.method)
                 .cloned()
@@ -139,7 +144,8 @@ pub(super) fn threshold_table(
             "per_seed_queries": r.per_seed,
             "thesis": thesis,
             "verdict": verdict_cell(v).replace("**", ""),
-            "disagrees": v.disagrees(),
+            "disagrees": v.disagrees() && !reference,
+            "thesis_line": figure.config.thesis_line(&m.method),
             "cause": cause,
         }));
     }
@@ -198,7 +204,10 @@ pub(super) fn method_label(figure: &CheckedFigure, m: &MethodRuns) -> String {
     if let Some(of) = figure.config.controls.get(&m.method) {
         format!("{} *(control of `{of}`: its learner, uniform selection)*", m.label)
     } else if let Some(what) = figure.config.references.get(&m.method) {
-        format!("{} *(reference: {what})*", m.label)
+        match figure.config.thesis_line_of.get(&m.method) {
+            Some(line) => format!("{} *(reference: {what}; compared with the thesis's `{line}`)*", m.label),
+            None => format!("{} *(reference: {what})*", m.label),
+        }
     } else {
         m.label.clone()
     }
