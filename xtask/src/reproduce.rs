@@ -44,6 +44,10 @@ pub struct Args {
     /// once leave, at least 1); the records do not depend on it.
     #[arg(long)]
     pub eval_threads: Option<usize>,
+    /// Run nothing: make the report from the runs that have finished, the methods whose seeds have
+    /// not all finished marked in progress (to follow a sharded run, or to look before it ends).
+    #[arg(long, conflicts_with_all = ["shard", "jobs", "eval_threads"])]
+    pub report_only: bool,
 }
 
 /// One unit of work.
@@ -254,6 +258,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ensure_writable_dir(&docs.join("figures"))?;
     }
 
+    if args.report_only {
+        return report_only(plan, &docs);
+    }
     let all = jobs_of(&plan, Duration::from_secs_f64(args.checkpoint_secs));
     let mine = match shard_of {
         Some(s) => shard(all, s),
@@ -324,6 +331,45 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         return Ok(());
     }
     let written = crate::report::write(&plan, &docs)?;
+    eprintln!("wrote {}", written.display());
+    Ok(())
+}
+
+/// `--report-only`: the report of what has finished; a figure without its expert baseline is left
+/// out (its runs compare with it).
+fn report_only(mut plan: Plan, docs: &std::path::Path) -> anyhow::Result<()> {
+    let jobs = jobs_of(&plan, Duration::ZERO);
+    let total = jobs.len();
+    let done = jobs.iter().filter(|j| j.is_done()).count();
+    let no_baseline: Vec<String> = jobs
+        .iter()
+        .filter_map(|j| match j {
+            Job::Expert { figure, .. } if !j.is_done() => Some(figure.config.id.clone()),
+            _ => None,
+        })
+        .collect();
+    drop(jobs);
+    if no_baseline.len() == plan.figures.len() {
+        bail!(
+            "--report-only: no figure has its expert baseline yet ({}): run `reproduce-figures` (or one of \
+             its shards) first",
+            no_baseline.join(", ")
+        );
+    }
+    let (figures, seeds) = std::mem::take(&mut plan.figures)
+        .into_iter()
+        .zip(std::mem::take(&mut plan.seeds))
+        .filter(|(f, _)| !no_baseline.contains(&f.config.id))
+        .unzip();
+    (plan.figures, plan.seeds) = (figures, seeds);
+    eprintln!(
+        "{done} of {total} runs (expert baselines included) in {} have finished; nothing is run",
+        plan.results.root().display()
+    );
+    if !no_baseline.is_empty() {
+        eprintln!("left out, no expert baseline yet: {}", no_baseline.join(", "));
+    }
+    let written = crate::report::write(&plan, docs)?;
     eprintln!("wrote {}", written.display());
     Ok(())
 }

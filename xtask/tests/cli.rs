@@ -80,20 +80,23 @@ fn report_numbers_match_the_records(report: &str, out: &Path) {
     }
 }
 
+/// `reproduce-figures --quick --figure lunar-lander --out OUT` with `more`.
+fn quick_lunar_lander(out: &Path, more: &[&str]) -> Output {
+    let args = [
+        "reproduce-figures",
+        "--quick",
+        "--figure",
+        "lunar-lander",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    xtask(&[&args[..], more].concat())
+}
+
 #[test]
 fn the_quick_reproduction_writes_a_marked_report_with_plots_and_a_rerun_changes_nothing() {
     let out = temp_dir("quick");
-    let quick = |more: &[&str]| {
-        let args = [
-            "reproduce-figures",
-            "--quick",
-            "--figure",
-            "lunar-lander",
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        xtask(&[&args[..], more].concat())
-    };
+    let quick = |more: &[&str]| quick_lunar_lander(&out, more);
     let run = quick(&["--jobs", "2"]);
     assert!(run.status.success(), "{}", stderr(&run));
     // Off a terminal (stderr is a pipe here) every finished run is one plain line.
@@ -140,6 +143,13 @@ fn the_quick_reproduction_writes_a_marked_report_with_plots_and_a_rerun_changes_
         stderr(&again)
     );
     assert_eq!(records(&out), before, "finished runs are not touched");
+    let report_of_runs = std::fs::read_to_string(out.join("REPRODUCTION.md")).unwrap();
+    let only = quick(&["--report-only"]);
+    assert!(only.status.success(), "{}", stderr(&only));
+    assert!(
+        std::fs::read_to_string(out.join("REPRODUCTION.md")).unwrap() == report_of_runs,
+        "--report-only on finished runs writes the report the runs wrote"
+    );
 
     // The same reproduction labelled by an external expert: the Python port of the heuristic
     // answers exactly as the built-in one, so the records are the same, and the report says
@@ -178,6 +188,87 @@ fn the_quick_reproduction_writes_a_marked_report_with_plots_and_a_rerun_changes_
     let o = xtask(&["reproduce-figures", "--quick", "--expert-cmd", "x"]);
     assert!(stderr(&o).contains("--expert-cmd needs --out"), "{}", stderr(&o));
     std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn report_only_runs_nothing_and_leaves_out_the_methods_whose_seeds_have_not_all_finished() {
+    let out = temp_dir("report-only");
+    let quick = |more: &[&str]| quick_lunar_lander(&out, more);
+    let none = quick(&["--report-only"]);
+    assert!(!none.status.success());
+    assert!(
+        stderr(&none).contains("no figure has its expert baseline yet (lunar-lander)"),
+        "{}",
+        stderr(&none)
+    );
+    // Shard 1 of 3 of the 9 jobs: the expert baseline, QBC and uniform with 2 epochs.
+    let shard = quick(&["--shard", "1/3", "--jobs", "2"]);
+    assert!(shard.status.success(), "{}", stderr(&shard));
+    let listing = |dir: &Path| -> Vec<String> {
+        let mut all: Vec<String> = walk(dir).into_iter().map(|p| p.display().to_string()).collect();
+        all.sort();
+        all
+    };
+    let before = listing(&out);
+    let only = quick(&["--report-only"]);
+    assert!(only.status.success(), "{}", stderr(&only));
+    assert!(stderr(&only).contains("3 of 9 runs"), "{}", stderr(&only));
+    let written = ["REPRODUCTION.md", "reproduction.json", "figures"];
+    let outside = |l: &Vec<String>| -> Vec<String> {
+        l.iter()
+            .filter(|p| {
+                !written
+                    .iter()
+                    .any(|w| p.starts_with(&out.join(w).display().to_string()))
+            })
+            .cloned()
+            .collect()
+    };
+    assert_eq!(
+        outside(&listing(&out)),
+        outside(&before),
+        "nothing but the report is written"
+    );
+    let report = std::fs::read_to_string(out.join("REPRODUCTION.md")).unwrap();
+    assert!(
+        report.contains("| in progress (2 of 8 runs finished); so far: "),
+        "{report}"
+    );
+    assert!(report.contains("| DAgger (`dagger`) | 0 of 1 | none |"), "{report}");
+    assert!(
+        report.contains("> **IN PROGRESS**: some runs of LunarLander have not finished"),
+        "{report}"
+    );
+    assert!(report.contains("| QE-DAgger, QBC (JS) |"), "{report}");
+    assert!(
+        !report.lines().any(|l| l.starts_with("| DAgger |")),
+        "an unfinished method has no row: {report}"
+    );
+    assert!(
+        !report.contains("QE-DAgger against"),
+        "no count against a baseline that has not finished: {report}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("reproduction.json")).unwrap()).unwrap();
+    let figure = &json["figures"][0];
+    assert_eq!(figure["complete"], false);
+    assert_eq!(figure["in_progress"].as_array().unwrap().len(), 6);
+    assert_eq!(figure["methods"].as_array().unwrap().len(), 2);
+    let conflict = quick(&["--report-only", "--shard", "1/3"]);
+    assert!(!conflict.status.success());
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+fn walk(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            out.extend(walk(&path));
+        }
+        out.push(path);
+    }
+    out
 }
 
 #[test]

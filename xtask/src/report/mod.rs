@@ -41,6 +41,73 @@ fn load_method(results: &Results, figure: &CheckedFigure, run: usize, seeds: usi
     Ok(out)
 }
 
+/// A method of which some seeds have not finished (for the config the plan runs): it is left out
+/// of the figure's plots and tables until they have.
+struct Pending {
+    method: String,
+    label: String,
+    finished: usize,
+    seeds: usize,
+    /// Unfinished seeds that have records of this config, with the queries labelled so far.
+    under_way: Vec<(u64, u64)>,
+    max_queries: Option<u64>,
+}
+
+impl Pending {
+    fn under_way_cell(&self) -> String {
+        if self.under_way.is_empty() {
+            return "none".into();
+        }
+        let of = self.max_queries.map_or(String::new(), |m| format!(" of {m}"));
+        self.under_way
+            .iter()
+            .map(|(seed, q)| format!("seed {seed} at {q}{of} queries"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+/// The methods whose seeds have all finished, loaded, and the others.
+fn load_finished(
+    results: &Results,
+    figure: &CheckedFigure,
+    seeds: usize,
+) -> anyhow::Result<(Vec<MethodRuns>, Vec<Pending>)> {
+    let mut methods = Vec::new();
+    let mut pending = Vec::new();
+    for (k, run) in figure.runs.iter().enumerate() {
+        let dirs: Vec<_> = (0..seeds as u64)
+            .map(|seed| (seed, results.run_dir(&figure.config.id, run.method(), seed)))
+            .collect();
+        let finished = dirs
+            .iter()
+            .filter(|(_, d)| d.is_done() && d.holds_config(run.config()))
+            .count();
+        if finished == seeds {
+            methods.push(load_method(results, figure, k, seeds)?);
+            continue;
+        }
+        let mut under_way = Vec::new();
+        for (seed, dir) in &dirs {
+            if dir.is_done() || !dir.holds_config(run.config()) {
+                continue;
+            }
+            if let Some(last) = dir.records()?.last() {
+                under_way.push((*seed, last.total_queries));
+            }
+        }
+        pending.push(Pending {
+            method: run.method().to_string(),
+            label: run.config().label.clone(),
+            finished,
+            seeds,
+            under_way,
+            max_queries: run.params().max_queries,
+        });
+    }
+    Ok((methods, pending))
+}
+
 fn y_label(metric: Metric) -> &'static str {
     match metric {
         Metric::EvalReturn => "Episode reward",
@@ -148,6 +215,8 @@ struct Section {
     summary: String,
     json: serde_json::Value,
     compute: f64,
+    /// The figure's title, where some of its runs have not finished.
+    in_progress: Option<String>,
     /// Start and end (Unix seconds) of the runs that recorded their end.
     spans: Vec<(f64, f64)>,
     runs: usize,
@@ -156,9 +225,10 @@ struct Section {
 fn figure_section(plan: &Plan, figure: &CheckedFigure, seeds: usize, figures_dir: &Path) -> anyhow::Result<Section> {
     let id = &figure.config.id;
     let expert = plan.results.read_baseline(id)?;
-    let methods = (0..figure.runs.len())
-        .map(|k| load_method(&plan.results, figure, k, seeds))
-        .collect::<anyhow::Result<Vec<_>>>()?;
+    let (methods, pending) = load_finished(&plan.results, figure, seeds)?;
+    let complete = pending.is_empty();
+    let runs_total = figure.runs.len() * seeds;
+    let runs_finished = methods.len() * seeds + pending.iter().map(|p| p.finished).sum::<usize>();
     let compute: f64 = methods.iter().flat_map(|m| &m.summaries).map(|s| s.wall_seconds).sum();
     let mut body = String::new();
     let _ = writeln!(
@@ -183,6 +253,26 @@ fn figure_section(plan: &Plan, figure: &CheckedFigure, seeds: usize, figures_dir
         let _ = writeln!(body, "- {note}");
     }
     body.push('\n');
+    if !complete {
+        let _ = writeln!(
+            body,
+            "**In progress:** {runs_finished} of {runs_total} runs of this figure have finished. The methods \
+             below are left out of its plots and tables until all their seeds have, and so is the count of \
+             QE-DAgger variants against the baseline.\n\n| method | seeds finished | under way |\n| --- | --- | --- |"
+        );
+        for p in &pending {
+            let _ = writeln!(
+                body,
+                "| {} (`{}`) | {} of {} | {} |",
+                p.label,
+                p.method,
+                p.finished,
+                p.seeds,
+                p.under_way_cell()
+            );
+        }
+        body.push('\n');
+    }
     let deviations = deviations::of_figure(figure, protocol, seeds)?;
     deviations_table(&mut body, &deviations);
     differences_table(&mut body, figure)?;
@@ -197,10 +287,18 @@ fn figure_section(plan: &Plan, figure: &CheckedFigure, seeds: usize, figures_dir
     let mut disagreements = Vec::new();
     let mut crossings = Vec::new();
     for t in &figure.config.thresholds {
-        disagreements.extend(threshold_table(&mut body, t, figure, &methods, &expert, &mut crossings));
+        disagreements.extend(threshold_table(
+            &mut body,
+            t,
+            figure,
+            &methods,
+            complete,
+            &expert,
+            &mut crossings,
+        ));
     }
     endings_table(&mut body, &methods);
-    if let Some(order) = &figure.config.final_order {
+    if let Some(order) = figure.config.final_order.as_ref().filter(|_| complete) {
         // References (the expert drives their roll-outs) are not ranked with the thesis's methods.
         let ranked: Vec<&MethodRuns> = methods
             .iter()
@@ -211,17 +309,27 @@ fn figure_section(plan: &Plan, figure: &CheckedFigure, seeds: usize, figures_dir
     let name = format!("{} ({})", figure.config.title, figure.config.thesis_figure);
     let compared = !figure.config.thresholds.is_empty() || figure.config.final_order.is_some();
     let setting = format!("`{protocol}`, {seeds} seed{}", if seeds == 1 { "" } else { "s" });
+    let so_far = if complete {
+        String::new()
+    } else {
+        format!("in progress ({runs_finished} of {runs_total} runs finished); so far: ")
+    };
     let summary = if !compared {
-        format!("| {name} | {setting} | not compared: the thesis gives no number for it |\n")
+        format!("| {name} | {setting} | {so_far}not compared: the thesis gives no number for it |\n")
+    } else if methods.is_empty() {
+        format!("| {name} | {setting} | {so_far}no method has all its seeds |\n")
     } else if disagreements.is_empty() {
-        format!("| {name} | {setting} | agrees where comparable |\n")
+        format!("| {name} | {setting} | {so_far}agrees where comparable |\n")
     } else {
         let _ = writeln!(
             body,
             "\n**Where this run disagrees with the thesis:**\n\n{}",
             disagreements.iter().map(|d| format!("- {d}\n")).collect::<String>()
         );
-        format!("| {name} | {setting} | disagrees: {} |\n", disagreements.join("; "))
+        format!(
+            "| {name} | {setting} | {so_far}disagrees: {} |\n",
+            disagreements.join("; ")
+        )
     };
     let json = serde_json::json!({
         "figure": id,
@@ -229,13 +337,19 @@ fn figure_section(plan: &Plan, figure: &CheckedFigure, seeds: usize, figures_dir
         "title": figure.config.title,
         "protocol": protocol,
         "seeds": seeds,
+        "complete": complete,
+        "in_progress": pending.iter().map(|p| serde_json::json!({
+            "method": p.method,
+            "seeds_finished": p.finished,
+            "under_way": p.under_way.iter().map(|(seed, q)| serde_json::json!({"seed": seed, "queries": q})).collect::<Vec<_>>(),
+        })).collect::<Vec<_>>(),
         "expert": {"episodes": expert.episodes, "mean_return": expert.mean_return, "success_rate": expert.success_rate},
-        "methods": methods.iter().zip(&figure.runs).map(|(m, run)| serde_json::json!({
+        "methods": methods.iter().map(|m| serde_json::json!({
             "method": m.method,
             "label": m.label,
             "control_of": figure.config.controls.get(&m.method),
             "reference": figure.config.references.get(&m.method),
-            "max_queries": run.params().max_queries,
+            "max_queries": figure.runs.iter().find(|r| r.method() == m.method).and_then(|r| r.params().max_queries),
             "final_eval_return": interval(&m.summaries.iter().filter_map(|s| s.final_eval_return).collect::<Vec<_>>(), Metric::EvalReturn.range()),
             "final_eval_success": interval(&m.summaries.iter().filter_map(|s| s.final_eval_success).collect::<Vec<_>>(), Metric::EvalSuccess.range()),
             "final_queries": interval(&m.summaries.iter().map(|s| s.total_queries as f64).collect::<Vec<_>>(), (0.0, f64::INFINITY)),
@@ -249,6 +363,7 @@ fn figure_section(plan: &Plan, figure: &CheckedFigure, seeds: usize, figures_dir
         summary,
         json,
         compute,
+        in_progress: (!complete).then(|| figure.config.title.clone()),
         spans: methods.iter().flat_map(|m| m.spans.iter().copied()).collect(),
         runs: methods.iter().map(|m| m.summaries.len()).sum(),
     })
@@ -295,6 +410,15 @@ pub fn write(plan: &Plan, docs: &Path) -> anyhow::Result<PathBuf> {
         out.push_str(
             "> **QUICK RUN (`--protocol quick`)**: a smoke test with few queries, seeds and evaluation \
              episodes, and updates capped at a few steps. These numbers are not the reproduction.\n\n",
+        );
+    }
+    let unfinished: Vec<&str> = sections.iter().filter_map(|s| s.in_progress.as_deref()).collect();
+    if !unfinished.is_empty() {
+        let _ = writeln!(
+            out,
+            "> **IN PROGRESS**: some runs of {} have not finished (`--report-only`); their methods are \
+             left out of the figure's plots and tables until every seed has, and its section lists them.\n",
+            unfinished.join(", ")
         );
     }
     // Only the invocations that ran this report's figures (another figure's shards may share the

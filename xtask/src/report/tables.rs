@@ -83,6 +83,7 @@ pub(super) fn threshold_table(
     t: &Threshold,
     figure: &CheckedFigure,
     methods: &[MethodRuns],
+    complete: bool,
     expert: &ExpertBaseline,
     json: &mut Vec<serde_json::Value>,
 ) -> Vec<String> {
@@ -164,9 +165,11 @@ pub(super) fn threshold_table(
             ran_to: methods[i].common_queries(),
         })
         .collect();
+    // Counted only once every method has all its seeds (`complete`): a partial count says nothing.
     if let Some(k) = counted
         .iter()
         .position(|&i| methods[i].method == figure.config.baseline)
+        .filter(|_| complete)
     {
         let count = against_baseline(&compared, k);
         let others = compared.len() - 1;
