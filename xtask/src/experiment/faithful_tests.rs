@@ -35,11 +35,12 @@ fn every_update_trains_10_full_epochs_of_32_with_adam_at_1e_3_and_is_evaluated()
         for run in &f.runs {
             let (t, l) = (&run.config().learner.training, &run.config().loop_config);
             let at = format!("{}/{}", f.config.id, run.method());
-            // LunarLander's references with the epochs the names of the thesis's plotted runs
-            // give; every other method trains the original code's 10.
+            // The references with the epochs the names of the thesis's plotted runs give (on
+            // LunarLander and Push); every other method trains the original code's 10.
             let epochs = match (f.config.id.as_str(), run.method()) {
                 ("lunar-lander", "dagger-20-epochs") => 20,
                 ("lunar-lander", "uniform-2-epochs" | "qbc-2-epochs" | "qbc-density-2-epochs") => 2,
+                ("fetch-push", "uncertainty-1-epoch" | "uncertainty-density-1-epoch") => 1,
                 _ => 10,
             };
             assert_eq!((t.epochs, t.batch_size, t.learning_rate), (epochs, 32, 1e-3), "{at}");
@@ -130,13 +131,24 @@ fn l2_clipping_dropout_and_heads_are_the_originals() {
 fn each_fetch_line_has_the_learner_of_the_runs_the_thesis_plots() {
     // The original's plot scripts (docs/specs/protocol.md): Reach and PickAndPlace read
     // concrete-dropout runs for every line; Push reads an MSE-learner DAgger and concrete-dropout
-    // QE-DAgger lines. The MSE runs beside them are references of ours.
+    // QE-DAgger lines. The MSE runs beside them are references of ours; a reference that stands
+    // for a thesis line trained another way has that line's learner.
     let mut seen = 0;
     for f in thesis_figures().into_iter().filter(is_fetch) {
+        let learner_of = |method: &str| {
+            let run = f.runs.iter().find(|r| r.method() == method).unwrap();
+            run.config().learner.clone()
+        };
         for run in &f.runs {
             let at = format!("{}/{}", f.config.id, run.method());
             let concrete = matches!(run.config().learner.dropout, DropoutConfig::Concrete { .. });
             let classic = run.config().selector == SelectorConfig::All;
+            if let Some(line) = f.config.thesis_line_of.get(run.method()) {
+                let (mut ours, theirs) = (run.config().learner.clone(), learner_of(line));
+                ours.training.epochs = theirs.training.epochs;
+                assert_eq!(ours, theirs, "{at}: {line}'s learner but for the epochs");
+                continue;
+            }
             if f.config.is_reference(run.method()) {
                 assert!(!concrete, "{at}: the references show the MSE learner");
                 continue;
