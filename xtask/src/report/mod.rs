@@ -76,25 +76,22 @@ fn load_finished(
     let mut methods = Vec::new();
     let mut pending = Vec::new();
     for (k, run) in figure.runs.iter().enumerate() {
-        let dirs: Vec<_> = (0..seeds as u64)
-            .map(|seed| (seed, results.run_dir(&figure.config.id, run.method(), seed)))
-            .collect();
-        let finished = dirs
-            .iter()
-            .filter(|(_, d)| d.is_done() && d.holds_config(run.config()))
-            .count();
+        let mut finished = 0;
+        let mut under_way = Vec::new();
+        for seed in 0..seeds as u64 {
+            let dir = results.run_dir(&figure.config.id, run.method(), seed);
+            if !dir.holds_config(run.config()) {
+                continue;
+            }
+            if dir.is_done() {
+                finished += 1;
+            } else if let Some(last) = dir.records()?.last() {
+                under_way.push((seed, last.total_queries));
+            }
+        }
         if finished == seeds {
             methods.push(load_method(results, figure, k, seeds)?);
             continue;
-        }
-        let mut under_way = Vec::new();
-        for (seed, dir) in &dirs {
-            if dir.is_done() || !dir.holds_config(run.config()) {
-                continue;
-            }
-            if let Some(last) = dir.records()?.last() {
-                under_way.push((*seed, last.total_queries));
-            }
         }
         pending.push(Pending {
             method: run.method().to_string(),
