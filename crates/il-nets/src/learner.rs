@@ -1,9 +1,8 @@
 //! [`NetLearner`]: training, greedy actions and committee predictions of a burn net, and the il-core
 //! `Policy` and `Learner` impls.
 
-use burn::grad_clipping::GradientClippingConfig;
 use burn::module::Module;
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::GradientsParams;
 use burn::tensor::activation::{log_softmax, softmax};
 use burn::tensor::{Device, Tensor, TensorData};
 use il_core::{
@@ -13,6 +12,7 @@ use il_core::{
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 
+use crate::adam::Adam;
 use crate::config::{Backend, DropoutConfig, HeadConfig, NetConfig, NetParams};
 use crate::error::NetsError;
 use crate::net::{Net, Noise, gaussian_mean};
@@ -55,7 +55,8 @@ pub struct NetLearner {
     pub(crate) model: Net,
     /// A copy of `model` without autodiff, for predictions; refreshed after every update.
     valid: Net,
-    pub(crate) optim: ModuleOptimizer,
+    /// Adam's state, burn's arithmetic in one pass (`adam.rs`).
+    pub(crate) optim: Adam,
     /// `[1, dims]` action bounds on the autodiff and plain devices.
     max_action: Option<(Tensor<2>, Tensor<2>)>,
     /// Greedy roll-out actions taken with dropout passes: the seed of the next one's stream.
@@ -120,10 +121,7 @@ impl NetLearner {
         let model = Net::new(&params, &mut init_rng, &device);
         let valid = model.valid();
         let t = &config.training;
-        let optim = AdamConfig::new()
-            .with_epsilon(1e-8)
-            .with_grad_clipping(t.grad_clip_norm.map(GradientClippingConfig::Norm))
-            .init();
+        let optim = Adam::new(t.grad_clip_norm);
         let max_action = match &config.head {
             HeadConfig::Gaussian { max_action, .. } => {
                 let n = max_action.len();

@@ -7,6 +7,9 @@
 //! - `flex` (default): burn-flex, pure Rust, the default [`Backend`].
 //! - `ndarray` (default): burn-ndarray, the default [`Backend`] when `flex` is off.
 
+mod adam;
+#[cfg(test)]
+mod adam_tests;
 #[cfg(test)]
 mod bound_tests;
 mod config;

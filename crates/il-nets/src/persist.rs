@@ -7,6 +7,7 @@ use burn::store::ModuleRecord;
 use burn::tensor::Bytes;
 use serde::{Deserialize, Serialize};
 
+use crate::adam::Adam;
 use crate::config::NetConfig;
 use crate::error::NetsError;
 use crate::learner::NetLearner;
@@ -51,24 +52,6 @@ fn take<'a>(input: &mut &'a [u8], path: &Path, what: &str) -> Result<&'a [u8], N
     Ok(body)
 }
 
-/// The burnpack `bytes` rewritten with their tensors' data in name order. burn's optimiser lists
-/// its per-parameter state in hash-map order, which changes from process to process; the
-/// tensors' names and values do not, so the rewritten bytes are the same whenever the state is.
-fn canonical_pack(bytes: Bytes) -> Result<Bytes, burn_pack::Error> {
-    let reader = burn_pack::Reader::from_bytes(bytes)?;
-    let scalars = reader.scalars().clone();
-    let metadata = reader.metadata().clone();
-    // `into_tensors` yields them in name order (the pack's index is sorted by name).
-    let mut writer = burn_pack::Writer::new(reader.into_tensors()?);
-    for (key, value) in &scalars {
-        writer = writer.with_scalar(key, *value);
-    }
-    for (key, value) in &metadata {
-        writer = writer.with_metadata(key, value);
-    }
-    writer.into_bytes()
-}
-
 impl NetLearner {
     /// Writes the learner to `path`: its config, seed and counters, the weights and the Adam
     /// state, so that a loaded learner predicts and trains on exactly as this one would.
@@ -105,9 +88,8 @@ impl NetLearner {
             .map_err(|e| bad(format!("cannot encode the weights: {e:?}")))?;
         let optim = self
             .optim
-            .into_bytes()
-            .map_err(|e| bad(format!("cannot encode the optimiser state: {e:?}")))
-            .and_then(|b| canonical_pack(b).map_err(|e| bad(format!("cannot encode the optimiser state: {e:?}"))))?;
+            .to_pack()
+            .map_err(|e| bad(format!("cannot encode the optimiser state: {e:?}")))?;
         let mut out = MAGIC.to_vec();
         section(&mut out, &header);
         section(&mut out, &model);
@@ -149,11 +131,8 @@ impl NetLearner {
             .try_load_record(record)
             .map_err(|e| bad(format!("the weights do not fit the config: {e:?}")))?;
         learner.set_model(net);
-        learner.optim = learner
-            .optim
-            .clone()
-            .from_bytes(Bytes::from_bytes_vec(optim))
-            .map_err(|e| bad(format!("bad optimiser state: {e:?}")))?;
+        learner.optim = Adam::from_pack(learner.config().training.grad_clip_norm, Bytes::from_bytes_vec(optim))
+            .map_err(|e| bad(format!("bad optimiser state: {e}")))?;
         learner.act_calls = header.act_calls;
         learner.eval_calls = header.eval_calls;
         learner.updates = header.updates;
