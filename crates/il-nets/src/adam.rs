@@ -12,7 +12,7 @@
 use std::collections::BTreeMap;
 use std::collections::btree_map::Entry;
 
-use burn::module::{Module, ModuleMapper, Param};
+use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
 use burn::optim::GradientsParams;
 use burn::tensor::{Bytes, Tensor, TensorData};
 use burn_pack::{Reader, Scalar, Writer};
@@ -222,6 +222,39 @@ impl Adam {
             );
         }
         Ok(Adam { clip_norm, state })
+    }
+}
+
+impl Adam {
+    /// Checks that every parameter with state is one of `module`'s, of the state's shape, so that a
+    /// state read from a file cannot be applied to a net it does not fit.
+    pub(crate) fn check_fits<M: Module>(&self, module: &M) -> Result<(), String> {
+        struct Shapes(BTreeMap<u64, Vec<usize>>);
+        impl ModuleVisitor for Shapes {
+            fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+                self.0.insert(param.id.val(), param.shape().to_vec());
+            }
+        }
+        let mut shapes = Shapes(BTreeMap::new());
+        module.visit(&mut shapes);
+        for (id, m) in &self.state {
+            match shapes.0.get(id) {
+                None => {
+                    return Err(format!(
+                        "state for parameter {id} (`{}`), which the net does not have",
+                        m.path
+                    ));
+                }
+                Some(shape) if *shape != m.shape => {
+                    return Err(format!(
+                        "parameter {id} (`{}`) has shape {shape:?}, its state {:?}",
+                        m.path, m.shape
+                    ));
+                }
+                Some(_) => {}
+            }
+        }
+        Ok(())
     }
 }
 

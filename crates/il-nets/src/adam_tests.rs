@@ -2,7 +2,7 @@
 //! had before it (`AdamConfig` with epsilon 1e-8, norm clipping): the same weights after every
 //! step and the same saved state, bit for bit, on both backends, with clipping that scales and
 //! without clipping; and its state read back from its own bytes, from burn's, and not from bytes
-//! that lack a moment.
+//! that lack a moment, nor applied to a net whose shapes it does not fit.
 
 use burn::grad_clipping::GradientClippingConfig;
 use burn::module::Module;
@@ -12,7 +12,7 @@ use il_core::SeededRng;
 use rand::{RngExt, SeedableRng};
 
 use crate::adam::{Adam, clip_scale};
-use crate::config::{Backend, DropoutConfig, GaussianLoss, HeadConfig, NetConfig};
+use crate::config::{Backend, DropoutConfig, GaussianLoss, HeadConfig, NetConfig, TrunkConfig};
 use crate::learner::{NetLearner, tensor2};
 use crate::net::{Net, Noise};
 
@@ -200,4 +200,24 @@ fn a_pack_without_a_moment_is_refused_naming_it() {
     }
     let err = Adam::from_pack(None, writer.into_bytes().unwrap()).unwrap_err();
     assert!(err.contains("3.momentum.moment_2"), "{err}");
+}
+
+#[test]
+fn a_state_is_checked_against_the_net_it_is_loaded_for() {
+    let config = lunar_lander_like(Backend::default());
+    let (_, ours) = train_both(config.clone(), 2);
+    assert_eq!(ours.check_fits(&NetLearner::new(config, 0).unwrap().model), Ok(()));
+    let mut wider = lunar_lander_like(Backend::default());
+    wider.trunk = TrunkConfig::Mlp {
+        hidden: vec![16, 17, 16],
+    };
+    let err = ours.check_fits(&NetLearner::new(wider, 0).unwrap().model).unwrap_err();
+    assert!(err.contains("trunk.1.weight") && err.contains("[16, 17]"), "{err}");
+    let mut shallower = lunar_lander_like(Backend::default());
+    shallower.trunk = TrunkConfig::Mlp { hidden: vec![16] };
+    let err = ours
+        .check_fits(&NetLearner::new(shallower, 0).unwrap().model)
+        .unwrap_err();
+    // Its parameter 3 is the head's kernel.
+    assert!(err.contains("[16, 4]"), "{err}");
 }

@@ -133,6 +133,10 @@ impl NetLearner {
         learner.set_model(net);
         learner.optim = Adam::from_pack(learner.config().training.grad_clip_norm, Bytes::from_bytes_vec(optim))
             .map_err(|e| bad(format!("bad optimiser state: {e}")))?;
+        learner
+            .optim
+            .check_fits(&learner.model)
+            .map_err(|e| bad(format!("the optimiser state does not fit the config: {e}")))?;
         learner.act_calls = header.act_calls;
         learner.eval_calls = header.eval_calls;
         learner.updates = header.updates;
