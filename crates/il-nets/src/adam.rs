@@ -71,12 +71,13 @@ impl Adam {
 
     /// Updates `params` in place from their gradient `grad` scaled by its clipping coefficient
     /// `scale`, as burn's `Adam::step` after `clip_gradient` computes it: the moments, then the
-    /// bias-corrected step, each element in one pass.
+    /// bias-corrected step, each element in one pass. `path` (the module path) is joined only for a
+    /// parameter's first step: it names the parameter in the saved state and does not change.
     #[allow(clippy::too_many_arguments)]
     fn update(
         &mut self,
         id: u64,
-        path: String,
+        path: &[String],
         shape: &[usize],
         params: &mut [f32],
         grad: &[f32],
@@ -90,17 +91,13 @@ impl Adam {
                 let m = slot.insert(Moments {
                     time: 0,
                     shape: shape.to_vec(),
-                    path,
+                    path: path.join("."),
                     first: vec![0.0; n],
                     second: vec![0.0; n],
                 });
                 (m, true)
             }
-            Entry::Occupied(slot) => {
-                let m = slot.into_mut();
-                m.path = path;
-                (m, false)
-            }
+            Entry::Occupied(slot) => (slot.into_mut(), false),
         };
         moments.time += 1;
         let time = moments.time as i32;
@@ -223,9 +220,7 @@ impl Adam {
         }
         Ok(Adam { clip_norm, state })
     }
-}
 
-impl Adam {
     /// Checks that every parameter with state is one of `module`'s, of the state's shape, so that a
     /// state read from a file cannot be applied to a net it does not fit.
     pub(crate) fn check_fits<M: Module>(&self, module: &M) -> Result<(), String> {
@@ -304,9 +299,15 @@ impl ModuleMapper for Stepper<'_> {
         let device = inner.device();
         let mut values = to_f32(inner.into_data());
         let grad = to_f32(grad.into_data());
-        let path = self.path.join(".");
-        self.adam
-            .update(id.val(), path, shape.as_slice(), &mut values, &grad, scale, self.lr);
+        self.adam.update(
+            id.val(),
+            &self.path,
+            shape.as_slice(),
+            &mut values,
+            &grad,
+            scale,
+            self.lr,
+        );
         let mut updated = Tensor::from_inner(Tensor::<D>::from_data(TensorData::new(values, shape), &device));
         if let Some(strategy) = strategy {
             updated = updated.with_gradient_checkpointing_strategy(strategy);

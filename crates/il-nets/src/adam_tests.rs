@@ -24,19 +24,21 @@ fn burn_adam(clip: Option<f32>) -> ModuleOptimizer {
         .init()
 }
 
-/// A burnpack with its tensors in name order (burn lists the optimiser's in hash-map order).
-fn canonical(bytes: Bytes) -> Vec<u8> {
+/// `bytes` written again with the tensors that `keep` keeps, in name order (burn lists the
+/// optimiser's in hash-map order), and all of its scalars and metadata.
+fn rewrite(bytes: Bytes, keep: impl Fn(&burn_pack::Tensor) -> bool) -> Bytes {
     let reader = burn_pack::Reader::from_bytes(bytes).unwrap();
     let scalars = reader.scalars().clone();
     let metadata = reader.metadata().clone();
-    let mut writer = burn_pack::Writer::new(reader.into_tensors().unwrap());
+    let tensors = reader.into_tensors().unwrap().into_iter().filter(|t| keep(t)).collect();
+    let mut writer = burn_pack::Writer::new(tensors);
     for (key, value) in &scalars {
         writer = writer.with_scalar(key, *value);
     }
     for (key, value) in &metadata {
         writer = writer.with_metadata(key, value);
     }
-    writer.into_bytes().unwrap().to_vec()
+    writer.into_bytes().unwrap()
 }
 
 fn weight_bytes(net: &Net) -> Vec<u8> {
@@ -157,7 +159,11 @@ fn the_saved_state_is_burns_byte_for_byte_and_reads_back() {
         let (burn, ours) = train_both(config, 4);
         let burn_bytes = burn.into_bytes().unwrap();
         let ours_bytes = ours.to_pack().unwrap();
-        assert_eq!(canonical(burn_bytes.clone()), ours_bytes.to_vec(), "the packs differ");
+        assert_eq!(
+            rewrite(burn_bytes.clone(), |_| true).to_vec(),
+            ours_bytes.to_vec(),
+            "the packs differ"
+        );
         assert_eq!(
             Adam::from_pack(clip, burn_bytes).unwrap(),
             ours,
@@ -182,23 +188,8 @@ fn clipping_at_1e_3_scales_these_gradients() {
 #[test]
 fn a_pack_without_a_moment_is_refused_naming_it() {
     let (_, ours) = train_both(lunar_lander_like(Backend::default()), 2);
-    let reader = burn_pack::Reader::from_bytes(ours.to_pack().unwrap()).unwrap();
-    let scalars = reader.scalars().clone();
-    let metadata = reader.metadata().clone();
-    let tensors: Vec<_> = reader
-        .into_tensors()
-        .unwrap()
-        .into_iter()
-        .filter(|t| t.name != "3.momentum.moment_2")
-        .collect();
-    let mut writer = burn_pack::Writer::new(tensors);
-    for (key, value) in &scalars {
-        writer = writer.with_scalar(key, *value);
-    }
-    for (key, value) in &metadata {
-        writer = writer.with_metadata(key, value);
-    }
-    let err = Adam::from_pack(None, writer.into_bytes().unwrap()).unwrap_err();
+    let bytes = rewrite(ours.to_pack().unwrap(), |t| t.name != "3.momentum.moment_2");
+    let err = Adam::from_pack(None, bytes).unwrap_err();
     assert!(err.contains("3.momentum.moment_2"), "{err}");
 }
 
