@@ -285,7 +285,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut figures_run: Vec<String> = todo.iter().map(|j| j.figure_id().to_string()).collect();
     figures_run.sort_unstable();
     figures_run.dedup();
-    // The invocation's line is rewritten after every finished run, so a kill loses little of it.
+    // The invocation's line is written before the first run starts (so that even one killed
+    // before any run finished names its commit) and rewritten after every finished run, so a
+    // kill loses little of it.
     let log = |failed: usize| {
         plan.results.log_invocation(&Invocation {
             started_unix,
@@ -305,6 +307,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         listed - todo_count,
         shard_of.map_or(String::new(), |(i, n)| format!(", shard {i} of {n}"))
     );
+    log(0)?;
     let unfinished = workers::run_all(todo, listed, workers, &|failed, lines| {
         if let Err(e) = log(failed) {
             lines.say(&format!("warning: {}", crate::error_line(&e)));

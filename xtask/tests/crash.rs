@@ -239,6 +239,58 @@ fn shards_run_at_once_on_one_folder_some_killed_write_what_one_process_writes() 
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+#[test]
+fn an_invocation_killed_before_any_of_its_runs_finished_still_names_its_commit() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let out = common::temp_dir("crash", "invocation");
+    // One FetchPush uncertainty run (shard 4 of the quick figure's 8 jobs): 200 iterations,
+    // each with a committee, so it is killed well before it ends.
+    let mut child = xtask()
+        .args([
+            "reproduce-figures",
+            "--quick",
+            "--figure",
+            "fetch-push",
+            "--shard",
+            "4/8",
+            "--jobs",
+            "1",
+            "--out",
+        ])
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let run = out.join("runs/fetch-push/uncertainty/seed-0");
+    let started = std::time::Instant::now();
+    while !run.join("records.jsonl").is_file() {
+        assert!(
+            started.elapsed() < Duration::from_secs(300),
+            "the run never wrote a record"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(
+        !run.join("done.json").exists(),
+        "the run was to be killed before it finished"
+    );
+
+    let files: Vec<_> = std::fs::read_dir(out.join("invocations"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(files.len(), 1, "{files:?}");
+    let line: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&files[0]).unwrap()).unwrap();
+    assert_eq!(line["shard"], "4/8");
+    assert_eq!(line["figures"], serde_json::json!(["fetch-push"]));
+    let commit = line["commit"].as_str().unwrap_or_default();
+    assert!(!commit.is_empty(), "{line}");
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
 /// The complete lines of a run's records (a full disk may leave the last one cut short), wall
 /// times aside.
 fn complete_records(dir: &Path) -> Vec<String> {
