@@ -97,9 +97,8 @@ impl Dense {
                     .as_ref()
                     .expect("concrete site on a layer without a rate")
                     .val();
-                // The relaxed Bernoulli keep indicator, 1 - sigmoid((logit p + logit u) / t), and
-                // the inverted-dropout scale 1 / (1 - p).
-                let keep = sigmoid((noise.clone() + p_logit.clone()).mul_scalar(-1.0 / temperature));
+                // The relaxed Bernoulli keep indicator and the inverted-dropout scale 1 / (1 - p).
+                let keep = concrete_keep(noise.clone() + p_logit.clone(), temperature);
                 let keep_scale = sigmoid(p_logit.neg()).recip();
                 x * keep * keep_scale
             }
@@ -112,6 +111,16 @@ impl Dense {
         let logit = self.p_logit.as_ref()?.val().into_data().try_to_vec::<f32>().ok()?[0];
         Some(1.0 / (1.0 + (-logit).exp()))
     }
+}
+
+/// Concrete dropout's relaxed keep indicator in training, `1 - sigmoid((logit p + z) / t)` =
+/// `sigmoid(-(logit p + z) / t)` of `logits` = `logit p + z`, differentiable in `logit p`.
+/// Arguments above 30 are clamped: sigmoid is exactly 1.0 in f32 from about 17 on and its
+/// gradient exactly 0, so no value or gradient changes, but an argument past 88 sends `expf(-x)`
+/// through libm's underflow path (errno), which took about 6 % of a FetchPush run once the rates
+/// had fallen to 1e-6 and the arguments sat near 160 (`loss_tests.rs` checks both bit for bit).
+pub(crate) fn concrete_keep(logits: Tensor<2>, temperature: f32) -> Tensor<2> {
+    sigmoid(logits.mul_scalar(-1.0 / temperature).clamp_max(30.0))
 }
 
 impl Conv {

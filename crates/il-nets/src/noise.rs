@@ -68,7 +68,7 @@ impl NetLearner {
                             let (a, keep) = ((p / (1.0 - p)).ln(), 1.0 / (1.0 - p));
                             let m = logistic(rows * w)
                                 .into_iter()
-                                .map(|z| keep / (1.0 + ((a + z) / temperature).exp()))
+                                .map(|z| relaxed_keep_mask(keep, a, z, temperature))
                                 .collect();
                             Some(Site::Mask(tensor2(m, rows, w, device)))
                         })
@@ -78,4 +78,13 @@ impl NetLearner {
             }
         }
     }
+}
+
+/// A prediction's relaxed keep mask, `keep / (1 + exp((a + z) / t))` for `a = logit p`,
+/// `keep = 1 / (1 - p)` and a logistic draw `z`. Below -20, `1 + exp(d)` rounds to 1 in f32, so
+/// the mask is `keep` itself: the same value without `expf` (and its underflow path, common once
+/// the rates have fallen near 0).
+pub(crate) fn relaxed_keep_mask(keep: f32, a: f32, z: f32, temperature: f32) -> f32 {
+    let d = (a + z) / temperature;
+    if d < -20.0 { keep } else { keep / (1.0 + d.exp()) }
 }
