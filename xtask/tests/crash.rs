@@ -264,7 +264,9 @@ fn an_invocation_killed_before_any_of_its_runs_finished_still_names_its_commit()
         .unwrap();
     let run = out.join("runs/fetch-push/uncertainty/seed-0");
     let started = std::time::Instant::now();
-    while !run.join("records.jsonl").is_file() {
+    // The runner creates `records.jsonl` empty before its first iteration: wait for a record.
+    let records = run.join("records.jsonl");
+    while std::fs::metadata(&records).map_or(true, |m| m.len() == 0) {
         assert!(
             started.elapsed() < Duration::from_secs(300),
             "the run never wrote a record"
