@@ -227,11 +227,10 @@ fn different_config(path: &Path, old: &str, config: &RunConfig) -> String {
             serde_json::to_string(&config.revisions).unwrap_or_default()
         );
     }
-    if crate::experiment::made_with_the_old_floor(old) {
+    if let Some(earlier) = crate::experiment::made_by_an_earlier_learner(old) {
         return format!(
-            "{} holds this learner's run made with the earlier log-variance floor (`log_var_floor`, \
-             whose raw output drifted without bound on exact labels; this build bounds it with \
-             `log_var_min`): remove that folder to run it again, or give another --out",
+            "{} holds this learner's run made {earlier}: remove that folder to run it again, or give \
+             another --out",
             path.display()
         );
     }

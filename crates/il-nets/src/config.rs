@@ -97,7 +97,19 @@ pub enum DropoutConfig {
         temperature: f32,
         /// Prior length scale `l`; the weight regulariser is `l^2 / N`.
         length_scale: f32,
+        /// Added inside the four logarithms of the relaxed mask, `log(p + eps) - log(1 - p + eps)
+        /// + log(u + eps) - log(1 - u + eps)`, as the original's `eps = 1e-7` (the default). It
+        /// matters once a rate falls near `eps`: the masks then stop following the rate.
+        #[serde(default = "default_concrete_eps")]
+        eps: f32,
     },
+}
+
+/// The original's `eps` in concrete dropout's logarithms.
+pub const DEFAULT_CONCRETE_EPS: f32 = 1e-7;
+
+fn default_concrete_eps() -> f32 {
+    DEFAULT_CONCRETE_EPS
 }
 
 impl Default for DropoutConfig {
@@ -109,12 +121,13 @@ impl Default for DropoutConfig {
 
 impl DropoutConfig {
     /// Concrete dropout with the original's constants: rates start at 0.1, temperature 0.1,
-    /// length scale 5e-7.
+    /// length scale 5e-7, `eps` 1e-7.
     pub fn concrete() -> Self {
         DropoutConfig::Concrete {
             init_rate: 0.1,
             temperature: 0.1,
             length_scale: 5e-7,
+            eps: DEFAULT_CONCRETE_EPS,
         }
     }
 }
@@ -371,6 +384,7 @@ impl Check for NetConfig {
                 init_rate,
                 temperature,
                 length_scale,
+                eps,
             } => {
                 if !(init_rate > 0.0 && init_rate < 1.0) {
                     return Err(err("dropout.init_rate", &init_rate, "must lie in (0, 1)"));
@@ -384,6 +398,9 @@ impl Check for NetConfig {
                         &length_scale,
                         "must be finite and non-negative",
                     ));
+                }
+                if !(eps.is_finite() && (0.0..0.5).contains(&eps)) {
+                    return Err(err("dropout.eps", &eps, "must lie in [0, 0.5)"));
                 }
             }
         }

@@ -12,6 +12,8 @@ mod adam;
 mod adam_tests;
 #[cfg(test)]
 mod bound_tests;
+#[cfg(test)]
+mod concrete_tests;
 mod config;
 mod denormals;
 mod error;
@@ -24,8 +26,8 @@ mod noise;
 mod persist;
 
 pub use config::{
-    Backend, DEFAULT_LOG_VAR_MIN, DropoutConfig, GaussianLoss, HeadConfig, LargeBatches, NetConfig, NetParams,
-    TrainConfig, TrunkConfig,
+    Backend, DEFAULT_CONCRETE_EPS, DEFAULT_LOG_VAR_MIN, DropoutConfig, GaussianLoss, HeadConfig, LargeBatches,
+    NetConfig, NetParams, TrainConfig, TrunkConfig,
 };
 pub use error::NetsError;
 pub use export::CONFIG_KEY;

@@ -11,8 +11,7 @@ use rand::SeedableRng;
 
 use crate::config::{DropoutConfig, GaussianLoss, HeadConfig, NetConfig};
 use crate::learner::NetLearner;
-use crate::net::{Dense, Noise, concrete_keep};
-use crate::noise::relaxed_keep_mask;
+use crate::net::{Dense, Noise};
 
 fn param(values: &[f32], shape: [usize; 2], learner: &NetLearner) -> Param<Tensor<2>> {
     Param::from_data(TensorData::new(values.to_vec(), shape), &learner.device)
@@ -224,11 +223,12 @@ fn l2_counts_the_log_variance_head_too() {
 
 /// The heteroscedastic Gaussian learner with concrete dropout (temperature 0.1) and a different
 /// rate per layer: trunk 0.1 (as initialised), head 0.2, log-variance head 0.3.
-fn concrete_with_three_rates(length_scale: f32) -> NetLearner {
+pub(crate) fn concrete_with_three_rates(length_scale: f32) -> NetLearner {
     let dropout = DropoutConfig::Concrete {
         init_rate: 0.1,
         temperature: 0.1,
         length_scale,
+        eps: crate::DEFAULT_CONCRETE_EPS,
     };
     let mut learner = gaussian(GaussianLoss::Heteroscedastic, dropout, 0.0);
     let logit = |p: f32| (p / (1.0 - p)).ln();
@@ -375,87 +375,4 @@ fn categorical_logits_start_standard_normal_and_the_other_layers_glorot() {
     let head = std(&gaussian.model.head.weight);
     // Glorot 64 x 4: limit sqrt(6 / 68) = 0.297, std 0.171.
     assert!((0.14..0.2).contains(&head), "Gaussian head kernel std {head}");
-}
-
-#[test]
-fn predictions_draw_the_relaxed_masks_training_would_from_the_same_uniforms() {
-    // Training keeps concrete dropout differentiable (burn ops on the logistic noise);
-    // predictions compute the same masks in one pass. From one stream, the two must agree.
-    let learner = concrete_with_three_rates(0.5);
-    let rows = 64;
-    let inputs: Vec<f32> = (0..rows * 2).map(|i| (i % 7) as f32 * 0.2).collect();
-    let x = Tensor::<2>::from_data(TensorData::new(inputs, [rows, 2]), &learner.valid_device);
-    let device = learner.valid_device.clone();
-    let training = learner.sample_noise(rows, &mut SeededRng::seed_from_u64(5), &device, true);
-    let predicting = learner.sample_noise(rows, &mut SeededRng::seed_from_u64(5), &device, false);
-    let net = learner.valid_net();
-    let outputs = |noise: &Noise| {
-        let out = net.forward_dense(x.clone(), noise, None);
-        let mut v = out.out.into_data().try_to_vec::<f32>().unwrap();
-        v.extend(out.log_var.unwrap().into_data().try_to_vec::<f32>().unwrap());
-        v
-    };
-    let (want, got) = (outputs(&training), outputs(&predicting));
-    let deterministic = outputs(&Noise::default());
-    assert_ne!(want, deterministic, "the draws drop something");
-    for (i, (w, g)) in want.iter().zip(&got).enumerate() {
-        assert!(
-            (w - g).abs() <= 1e-5 * w.abs().max(1.0),
-            "output {i}: training's masks give {w}, predictions' {g}"
-        );
-    }
-}
-
-#[test]
-fn the_concrete_masks_shortcuts_change_no_value_and_no_gradient_bit() {
-    // Training clamps the keep indicator's argument at 30 and predictions skip `exp` below -20
-    // (both to keep libm off its underflow path); against the formulas without either, over
-    // arguments from -250 to 250 (rates from 0.5 down to 1e-7 at temperature 0.1), every value and
-    // every gradient is the same bit for bit.
-    let learner = concrete_with_three_rates(0.5);
-    let t = 0.1f32;
-    let logits: Vec<f32> = (0..=2000).map(|i| -25.0 + i as f32 * 0.025).collect();
-    let n = logits.len();
-    let run = |clamped: bool| {
-        let x = Tensor::<2>::from_data(TensorData::new(logits.clone(), [1, n]), &learner.device).require_grad();
-        let keep = if clamped {
-            concrete_keep(x.clone(), t)
-        } else {
-            burn::tensor::activation::sigmoid(x.clone().mul_scalar(-1.0 / t))
-        };
-        let weights = Tensor::<2>::from_data(
-            TensorData::new((0..n).map(|i| 1.0 + (i % 5) as f32).collect::<Vec<f32>>(), [1, n]),
-            &learner.device,
-        );
-        let grads = (keep.clone() * weights).sum().backward();
-        let grad = x.grad(&grads).unwrap().into_data().try_to_vec::<f32>().unwrap();
-        (keep.into_data().try_to_vec::<f32>().unwrap(), grad)
-    };
-    let ((value, grad), (plain_value, plain_grad)) = (run(true), run(false));
-    assert!(plain_value.iter().any(|&v| v == 1.0) && plain_grad.iter().any(|&g| g == 0.0));
-    for i in 0..n {
-        assert_eq!(
-            value[i].to_bits(),
-            plain_value[i].to_bits(),
-            "value at logit {}",
-            logits[i]
-        );
-        assert_eq!(
-            grad[i].to_bits(),
-            plain_grad[i].to_bits(),
-            "gradient at logit {}",
-            logits[i]
-        );
-    }
-    for p in [0.5f32, 0.1, 1e-3, 1e-5, 1e-7] {
-        let (a, keep) = ((p / (1.0 - p)).ln(), 1.0 / (1.0 - p));
-        for z in logits.iter().map(|l| l - a) {
-            let plain = keep / (1.0 + ((a + z) / t).exp());
-            assert_eq!(
-                relaxed_keep_mask(keep, a, z, t).to_bits(),
-                plain.to_bits(),
-                "p {p}, z {z}"
-            );
-        }
-    }
 }

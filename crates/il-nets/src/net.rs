@@ -10,6 +10,7 @@ use il_core::SeededRng;
 use rand::RngExt;
 
 use crate::config::{DropoutConfig, HeadConfig, NetParams, TrunkConfig, cnn_out_side};
+use crate::noise::ConcreteRate;
 
 /// A dense layer `x W + b`, with the logit of its own concrete-dropout rate when it has one.
 #[derive(Module, Debug)]
@@ -91,36 +92,36 @@ impl Dense {
         let x = match site {
             None => x,
             Some(Site::Mask(m)) => x * m.clone(),
-            Some(Site::Concrete(noise)) => {
+            Some(Site::Concrete { z, rows, eps }) => {
                 let p_logit = self
                     .p_logit
                     .as_ref()
                     .expect("concrete site on a layer without a rate")
                     .val();
-                // The relaxed Bernoulli keep indicator and the inverted-dropout scale 1 / (1 - p).
-                let keep = concrete_keep(noise.clone() + p_logit.clone(), temperature);
-                let keep_scale = sigmoid(p_logit.neg()).recip();
-                x * keep * keep_scale
+                let a = p_logit.clone().into_data().try_to_vec::<f32>().expect("f32 rate")[0];
+                let rate = ConcreteRate::from_logit(a, temperature, *eps);
+                let (masks, slopes): (Vec<f32>, Vec<f32>) = z.iter().map(|&z| rate.mask_and_slope(z)).unzip();
+                let (rows, width, device) = (*rows, z.len() / rows, x.device());
+                let mask = Tensor::from_data(TensorData::new(masks, [rows, width]), &device);
+                let slope = Tensor::from_data(TensorData::new(slopes, [rows, width]), &device);
+                // Zero in value, with derivative 1 in the logit: the masks below are the relaxed
+                // masks in value and carry their derivative in the rate's logit.
+                let delta = p_logit.clone() - p_logit.detach();
+                x * (mask + slope * delta)
             }
         };
         x.matmul(self.weight.val()) + self.bias.val()
     }
 
+    /// The logit of this layer's concrete-dropout rate, if it has one.
+    pub fn rate_logit(&self) -> Option<f32> {
+        Some(self.p_logit.as_ref()?.val().into_data().try_to_vec::<f32>().ok()?[0])
+    }
+
     /// The concrete-dropout rate, if this layer has one.
     pub fn rate(&self) -> Option<f32> {
-        let logit = self.p_logit.as_ref()?.val().into_data().try_to_vec::<f32>().ok()?[0];
-        Some(1.0 / (1.0 + (-logit).exp()))
+        Some(1.0 / (1.0 + (-self.rate_logit()?).exp()))
     }
-}
-
-/// Concrete dropout's relaxed keep indicator in training, `1 - sigmoid((logit p + z) / t)` =
-/// `sigmoid(-(logit p + z) / t)` of `logits` = `logit p + z`, differentiable in `logit p`.
-/// Arguments above 30 are clamped: sigmoid is exactly 1.0 in f32 from about 17 on and its
-/// gradient exactly 0, so no value or gradient changes, but an argument past 88 sends `expf(-x)`
-/// through libm's underflow path (errno), which took about 6 % of a FetchPush run once the rates
-/// had fallen to 1e-6 and the arguments sat near 160 (`loss_tests.rs` checks both bit for bit).
-pub(crate) fn concrete_keep(logits: Tensor<2>, temperature: f32) -> Tensor<2> {
-    sigmoid(logits.mul_scalar(-1.0 / temperature).clamp_max(30.0))
 }
 
 impl Conv {
@@ -138,9 +139,9 @@ impl Conv {
 pub(crate) enum Site {
     /// A fixed multiplicative mask (0 or `1 / (1 - rate)`), `[rows, width]`.
     Mask(Tensor<2>),
-    /// `log(u / (1 - u))` for uniform `u` (a logistic draw), `[rows, width]`; the layer turns it
-    /// into a relaxed Bernoulli mask with its own rate, differentiably (training).
-    Concrete(Tensor<2>),
+    /// Logistic draws `z` (`noise::logistic`), `rows x width` row-major; the layer turns them
+    /// into relaxed Bernoulli masks with its own rate and `eps`, differentiably (training).
+    Concrete { z: Vec<f32>, rows: usize, eps: f32 },
 }
 
 /// The dropout sites of one forward pass: one per trunk layer, the head and the log-variance head.

@@ -11,8 +11,9 @@ use crate::net::{Noise, Site};
 
 impl NetLearner {
     /// The dropout sites of one pass over `rows` rows, drawn from `rng`. For training the
-    /// concrete sites are the logistic noise (the rates' gradients flow through the masks); for
-    /// predictions (`train` false) they are the masks themselves, computed here in one pass.
+    /// concrete sites are the logistic noise, which the layer turns into masks with its rate as it
+    /// is at that step (and their slopes, for the rate's gradient); for predictions (`train`
+    /// false) they are the masks themselves.
     pub(crate) fn sample_noise(&self, rows: usize, rng: &mut SeededRng, device: &Device, train: bool) -> Noise {
         let dense: Vec<usize> = self.model.dense().map(|d| d.input_dim()).collect();
         let n = self.model.trunk.len();
@@ -41,35 +42,31 @@ impl NetLearner {
                     temperature: 1.0,
                 }
             }
-            DropoutConfig::Concrete { temperature, .. } => {
-                // `logit(u)` of a uniform `u`: a standard logistic draw.
-                let mut logistic = |count: usize| -> Vec<f32> {
-                    (0..count)
-                        .map(|_| {
-                            let u = rng.random::<f32>().clamp(1e-7, 1.0 - 1e-7);
-                            (u / (1.0 - u)).ln()
-                        })
-                        .collect()
-                };
+            DropoutConfig::Concrete { temperature, eps, .. } => {
+                let mut draws =
+                    |count: usize| -> Vec<f32> { (0..count).map(|_| logistic(rng.random::<f32>(), eps)).collect() };
                 let sites = if train {
                     dense
                         .iter()
-                        .map(|&w| Some(Site::Concrete(tensor2(logistic(rows * w), rows, w, device))))
+                        .map(|&w| {
+                            Some(Site::Concrete {
+                                z: draws(rows * w),
+                                rows,
+                                eps,
+                            })
+                        })
                         .collect()
                 } else {
-                    // The relaxed keep mask `sigmoid(-(logit p + z) / t) / (1 - p)` of each layer.
+                    // The relaxed masks themselves, with each layer's rate.
                     self.valid_net()
                         .dense()
                         .zip(&dense)
                         .map(|(layer, &w)| {
-                            let p = layer
-                                .rate()
+                            let a = layer
+                                .rate_logit()
                                 .expect("every dense layer has a rate with concrete dropout");
-                            let (a, keep) = ((p / (1.0 - p)).ln(), 1.0 / (1.0 - p));
-                            let m = logistic(rows * w)
-                                .into_iter()
-                                .map(|z| relaxed_keep_mask(keep, a, z, temperature))
-                                .collect();
+                            let rate = ConcreteRate::from_logit(a, temperature, eps);
+                            let m = draws(rows * w).into_iter().map(|z| rate.mask(z)).collect();
                             Some(Site::Mask(tensor2(m, rows, w, device)))
                         })
                         .collect()
@@ -80,11 +77,75 @@ impl NetLearner {
     }
 }
 
-/// A prediction's relaxed keep mask, `keep / (1 + exp((a + z) / t))` for `a = logit p`,
-/// `keep = 1 / (1 - p)` and a logistic draw `z`. Below -20, `1 + exp(d)` rounds to 1 in f32, so
-/// the mask is `keep` itself: the same value without `expf` (and its underflow path, common once
-/// the rates have fallen near 0).
-pub(crate) fn relaxed_keep_mask(keep: f32, a: f32, z: f32, temperature: f32) -> f32 {
-    let d = (a + z) / temperature;
-    if d < -20.0 { keep } else { keep / (1.0 + d.exp()) }
+/// One layer's concrete-dropout rate `p = sigmoid(a)` of logit `a`, for its relaxed masks
+/// `m(z) = keep(d) / (1 - p)`: `keep(d) = sigmoid(-d)` (Gal et al.'s drop indicator is
+/// `sigmoid(d)`), `d = (b + z) / t`, `b = log(p + eps) - log(1 - p + eps)` (the original's, `eps`
+/// 1e-7), the temperature `t` and a logistic draw `z` ([`logistic`]).
+pub(crate) struct ConcreteRate {
+    /// `b`, and its derivative in `a`.
+    b: f32,
+    db: f32,
+    p: f32,
+    scale: f32,
+    temperature: f32,
+}
+
+/// `log(u + eps) - log(1 - u + eps)` of a uniform `u` in [0, 1): a logistic draw, as the
+/// original's (infinite, and harmless, for `u = 0` without `eps`).
+pub(crate) fn logistic(u: f32, eps: f32) -> f32 {
+    ((u + eps) / (1.0 - u + eps)).ln()
+}
+
+impl ConcreteRate {
+    pub(crate) fn from_logit(a: f32, temperature: f32, eps: f32) -> Self {
+        let p = 1.0 / (1.0 + (-a).exp());
+        let q = 1.0 / (1.0 + a.exp());
+        let (b, db) = if eps == 0.0 {
+            (a, 1.0)
+        } else {
+            // d/da log(p + eps) = p q / (p + eps), d/da log(q + eps) = -p q / (q + eps).
+            (
+                ((p + eps) / (q + eps)).ln(),
+                p * q * (1.0 / (p + eps) + 1.0 / (q + eps)),
+            )
+        };
+        ConcreteRate {
+            b,
+            db,
+            p,
+            scale: 1.0 + a.exp(),
+            temperature,
+        }
+    }
+
+    /// `(keep, drop)` = `(sigmoid(-d), sigmoid(d))` of the draw `z`, each from the exponential of
+    /// the non-positive side so that nothing overflows and `drop` keeps its digits when it is tiny.
+    fn keep_and_drop(&self, z: f32) -> (f32, f32) {
+        let d = (self.b + z) / self.temperature;
+        // Below -87 `expf` is under f32's least normal number and takes libm's underflow path
+        // (errno), common once the rates have fallen near 0; 0 is its value to within 1e-38.
+        let exp = |x: f32| if x < -87.0 { 0.0 } else { x.exp() };
+        if d <= 0.0 {
+            let e = exp(d);
+            let keep = 1.0 / (1.0 + e);
+            (keep, e * keep)
+        } else {
+            let e = exp(-d);
+            let drop = 1.0 / (1.0 + e);
+            (e * drop, drop)
+        }
+    }
+
+    /// The relaxed mask `m(z)`.
+    pub(crate) fn mask(&self, z: f32) -> f32 {
+        self.keep_and_drop(z).0 * self.scale
+    }
+
+    /// The mask and its derivative in the logit, `dm/da = m (p - sigmoid(d) b' / t)` (the
+    /// scale's derivative is `p / (1 - p)`, the keep indicator's `-keep drop b' / t`).
+    pub(crate) fn mask_and_slope(&self, z: f32) -> (f32, f32) {
+        let (keep, drop) = self.keep_and_drop(z);
+        let m = keep * self.scale;
+        (m, m * (self.p - drop * self.db / self.temperature))
+    }
 }

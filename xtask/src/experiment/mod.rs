@@ -18,7 +18,7 @@ mod task;
 
 pub use figure::{CheckedFigure, Figure, FinalOrder, Level, Metric, Panel, ThesisValue, Threshold, XAxis, figure_ids};
 pub use protocol::{ProtocolConfig, ProtocolName, Protocols};
-pub use run::{CheckedRun, RunConfig, made_with_the_old_floor};
+pub use run::{CheckedRun, RunConfig, made_by_an_earlier_learner};
 pub use task::{ENV_TIMEOUT_S, FIRST_REVISION, Program, Source, built_in_expert_for};
 
 /// The folder of the experiment files.

@@ -64,6 +64,38 @@ pub fn made_with_the_old_floor(text: &str) -> bool {
     head["loss"] == "heteroscedastic" && head.get(OLD_FLOOR_KEY).is_some()
 }
 
+/// Whether a run folder's `config.json` text is a concrete-dropout learner's run made before
+/// `il_nets::DropoutConfig::Concrete` had `eps` (builds up to commit 10471e3, 2026-12-21): they
+/// drew the relaxed masks from exact logits, without the original's 1e-7 inside the logarithms,
+/// and their rates' gradients missed the keep indicator's part below drop probabilities of
+/// 6e-8 (the rates' own range in the Fetch runs once they fall): a run of another learner, to be
+/// run again.
+pub fn made_before_concrete_eps(text: &str) -> bool {
+    let Ok(value) = serde_json::from_str::<serde_json::Value>(text) else {
+        return false;
+    };
+    let dropout = &value["learner"]["dropout"];
+    dropout["kind"] == "concrete" && dropout.get("eps").is_none()
+}
+
+/// How a run folder's `config.json` text was made by a build whose learner this one no longer
+/// has ([`made_before_concrete_eps`], [`made_with_the_old_floor`]), for the error that says so.
+pub fn made_by_an_earlier_learner(text: &str) -> Option<&'static str> {
+    if made_before_concrete_eps(text) {
+        Some(
+            "before concrete dropout's `eps` (the original's 1e-7 inside the relaxed mask's \
+             logarithms, and the rates' whole gradient)",
+        )
+    } else if made_with_the_old_floor(text) {
+        Some(
+            "with the earlier log-variance floor (`log_var_floor`, whose raw output drifted \
+             without bound on exact labels; this build bounds it with `log_var_min`)",
+        )
+    } else {
+        None
+    }
+}
+
 impl RunConfig {
     /// Reads a run config: a method file (no `env`; merged with the `figure.json` beside it) or
     /// a whole run config (with `env`, `loop` and `learner`).
@@ -95,9 +127,13 @@ impl RunConfig {
     /// written before revisions were recorded holds [`FIRST_REVISION`] of each task it names.
     /// A Gaussian head written with the earlier key [`OLD_FLOOR_KEY`] reads as today's only
     /// under the MSE loss, which has no log-variance; a heteroscedastic learner of that build
-    /// had another log-variance (see [`made_with_the_old_floor`]) and is no run of this one.
+    /// had another log-variance (see [`made_with_the_old_floor`]) and is no run of this one; nor
+    /// is a concrete-dropout learner written without `eps` ([`made_before_concrete_eps`]).
     /// `None` if the text is no run config.
     pub fn from_written(text: &str) -> Option<RunConfig> {
+        if made_before_concrete_eps(text) {
+            return None;
+        }
         let mut value: serde_json::Value = serde_json::from_str(text).ok()?;
         if let Some(head) = value
             .pointer_mut("/learner/head")
@@ -431,6 +467,28 @@ mod tests {
         assert_eq!(RunConfig::from_written(&old), None);
         assert!(RunConfig::from_written(&new).is_some());
         assert!(made_with_the_old_floor(&old) && !made_with_the_old_floor(&new));
+    }
+
+    #[test]
+    fn a_concrete_learners_folder_written_without_eps_is_not_reused() {
+        // Builds up to commit 10471e3 drew concrete dropout's masks without the original's eps.
+        let written = |method: &str| {
+            let path = experiments_dir().join("fetch-push").join(format!("{method}.json"));
+            let checked = RunConfig::read(&path).unwrap().check_as(method, &path).unwrap();
+            serde_json::to_string_pretty(checked.config()).unwrap()
+        };
+        let new = written("uncertainty");
+        assert!(new.contains("\"eps\": 1e-7"), "{new}");
+        let old = new.replace(",\n      \"eps\": 1e-7", "");
+        assert!(!old.contains("\"eps\""), "{old}");
+        assert_eq!(RunConfig::from_written(&old), None);
+        assert!(made_before_concrete_eps(&old) && !made_before_concrete_eps(&new));
+        assert!(made_by_an_earlier_learner(&old).is_some_and(|why| why.contains("`eps`")));
+        assert_eq!(made_by_an_earlier_learner(&new), None);
+        assert!(RunConfig::from_written(&new).is_some());
+        // A learner without concrete dropout has no eps to miss.
+        let mse = written("uniform");
+        assert!(!made_before_concrete_eps(&mse) && RunConfig::from_written(&mse).is_some());
     }
 
     #[test]
