@@ -136,8 +136,13 @@ impl ConcreteRate {
         }
     }
 
-    /// The relaxed mask `m(z)`.
+    /// The relaxed mask `m(z)`. Below `d = -17`, `exp(d) < 2^-24` and `1 + exp(d)` rounds to 1:
+    /// the mask is the scale itself, the same bits without the exponential (most draws of a
+    /// committee once the rates are small).
     pub(crate) fn mask(&self, z: f32) -> f32 {
+        if (self.b + z) / self.temperature < -17.0 {
+            return self.scale;
+        }
         self.keep_and_drop(z).0 * self.scale
     }
 
