@@ -7,13 +7,10 @@ use burn::tensor::{Tensor, TensorData};
 use il_core::SeededRng;
 use rand::SeedableRng;
 
+use crate::learner::to_vec;
 use crate::loss_tests::concrete_with_three_rates;
 use crate::net::{Dense, Noise, Site};
 use crate::noise::ConcreteRate;
-
-fn vec_of<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data().try_to_vec::<f32>().unwrap()
-}
 
 /// `m(a) = (1 + e^a) / (1 + e^((log(p + eps) - log(1 - p + eps) + z) / t))`, `p = sigmoid(a)`, in f64.
 fn mask_f64(a: f64, z: f64, t: f64, eps: f64) -> f64 {
@@ -145,10 +142,10 @@ fn training_gives_the_sigmoid_graphs_outputs_and_gradients() {
             assert!((g - w).abs() <= 1e-5 * scale, "{what}[{i}]: {g}, the graph's {w}");
         }
     };
-    close(&vec_of(fused_out.clone()), &vec_of(graph_out.clone()), "out");
+    close(&to_vec(fused_out.clone()), &to_vec(graph_out.clone()), "out");
     close(
-        &vec_of(fused_log_var.clone()),
-        &vec_of(graph_log_var.clone()),
+        &to_vec(fused_log_var.clone()),
+        &to_vec(graph_log_var.clone()),
         "log_var",
     );
     let fused_grads = objective(fused_out, fused_log_var).backward();
@@ -157,12 +154,12 @@ fn training_gives_the_sigmoid_graphs_outputs_and_gradients() {
     for (i, d) in layers.enumerate() {
         let a = d.p_logit.as_ref().unwrap().val();
         let (got, want) = (a.grad(&fused_grads).unwrap(), a.grad(&graph_grads).unwrap());
-        let (got, want) = (vec_of(got), vec_of(want));
+        let (got, want) = (to_vec(got), to_vec(want));
         assert!(want[0].abs() > 1e-3, "layer {i}: the rate's gradient is not trivial");
         close(&got, &want, &format!("layer {i} rate logit gradient"));
         let w = d.weight.val();
         let (got, want) = (w.grad(&fused_grads).unwrap(), w.grad(&graph_grads).unwrap());
-        close(&vec_of(got), &vec_of(want), &format!("layer {i} weight gradient"));
+        close(&to_vec(got), &to_vec(want), &format!("layer {i} weight gradient"));
     }
 }
 
@@ -180,8 +177,8 @@ fn predictions_draw_the_relaxed_masks_training_would_from_the_same_uniforms() {
     let net = learner.valid_net();
     let outputs = |noise: &Noise| {
         let out = net.forward_dense(x.clone(), noise, None);
-        let mut v = vec_of(out.out);
-        v.extend(vec_of(out.log_var.unwrap()));
+        let mut v = to_vec(out.out);
+        v.extend(to_vec(out.log_var.unwrap()));
         v
     };
     let (want, got) = (outputs(&training), outputs(&predicting));

@@ -102,7 +102,7 @@ pub(crate) fn tensor2(values: Vec<f32>, rows: usize, cols: usize, device: &Devic
     Tensor::from_data(TensorData::new(values, [rows, cols]), device)
 }
 
-fn to_vec<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+pub(crate) fn to_vec<const D: usize>(t: Tensor<D>) -> Vec<f32> {
     t.into_data().try_to_vec::<f32>().expect("f32 tensor")
 }
 

@@ -10,6 +10,7 @@ use il_core::SeededRng;
 use rand::RngExt;
 
 use crate::config::{DropoutConfig, HeadConfig, NetParams, TrunkConfig, cnn_out_side};
+use crate::learner::{tensor2, to_vec};
 use crate::noise::ConcreteRate;
 
 /// A dense layer `x W + b`, with the logit of its own concrete-dropout rate when it has one.
@@ -98,12 +99,12 @@ impl Dense {
                     .as_ref()
                     .expect("concrete site on a layer without a rate")
                     .val();
-                let a = p_logit.clone().into_data().try_to_vec::<f32>().expect("f32 rate")[0];
+                let a = to_vec(p_logit.clone())[0];
                 let rate = ConcreteRate::from_logit(a, temperature, *eps);
                 let (masks, slopes): (Vec<f32>, Vec<f32>) = z.iter().map(|&z| rate.mask_and_slope(z)).unzip();
                 let (rows, width, device) = (*rows, z.len() / rows, x.device());
-                let mask = Tensor::from_data(TensorData::new(masks, [rows, width]), &device);
-                let slope = Tensor::from_data(TensorData::new(slopes, [rows, width]), &device);
+                let mask = tensor2(masks, rows, width, &device);
+                let slope = tensor2(slopes, rows, width, &device);
                 // Zero in value, with derivative 1 in the logit: the masks below are the relaxed
                 // masks in value and carry their derivative in the rate's logit.
                 let delta = p_logit.clone() - p_logit.detach();
@@ -115,7 +116,7 @@ impl Dense {
 
     /// The logit of this layer's concrete-dropout rate, if it has one.
     pub fn rate_logit(&self) -> Option<f32> {
-        Some(self.p_logit.as_ref()?.val().into_data().try_to_vec::<f32>().ok()?[0])
+        Some(to_vec(self.p_logit.as_ref()?.val())[0])
     }
 
     /// The concrete-dropout rate, if this layer has one.

@@ -98,8 +98,9 @@ pub(crate) fn logistic(u: f32, eps: f32) -> f32 {
 
 impl ConcreteRate {
     pub(crate) fn from_logit(a: f32, temperature: f32, eps: f32) -> Self {
+        let ea = a.exp();
         let p = 1.0 / (1.0 + (-a).exp());
-        let q = 1.0 / (1.0 + a.exp());
+        let q = 1.0 / (1.0 + ea);
         let (b, db) = if eps == 0.0 {
             (a, 1.0)
         } else {
@@ -113,15 +114,19 @@ impl ConcreteRate {
             b,
             db,
             p,
-            scale: 1.0 + a.exp(),
+            scale: 1.0 + ea,
             temperature,
         }
     }
 
-    /// `(keep, drop)` = `(sigmoid(-d), sigmoid(d))` of the draw `z`, each from the exponential of
-    /// the non-positive side so that nothing overflows and `drop` keeps its digits when it is tiny.
-    fn keep_and_drop(&self, z: f32) -> (f32, f32) {
-        let d = (self.b + z) / self.temperature;
+    /// `d = (b + z) / t` of the draw `z`.
+    fn d(&self, z: f32) -> f32 {
+        (self.b + z) / self.temperature
+    }
+
+    /// `(keep, drop)` = `(sigmoid(-d), sigmoid(d))`, each from the exponential of the
+    /// non-positive side so that nothing overflows and `drop` keeps its digits when it is tiny.
+    fn keep_and_drop(d: f32) -> (f32, f32) {
         // Below -87 `expf` is under f32's least normal number and takes libm's underflow path
         // (errno), common once the rates have fallen near 0; 0 is its value to within 1e-38.
         let exp = |x: f32| if x < -87.0 { 0.0 } else { x.exp() };
@@ -140,16 +145,17 @@ impl ConcreteRate {
     /// the mask is the scale itself, the same bits without the exponential (most draws of a
     /// committee once the rates are small).
     pub(crate) fn mask(&self, z: f32) -> f32 {
-        if (self.b + z) / self.temperature < -17.0 {
+        let d = self.d(z);
+        if d < -17.0 {
             return self.scale;
         }
-        self.keep_and_drop(z).0 * self.scale
+        Self::keep_and_drop(d).0 * self.scale
     }
 
     /// The mask and its derivative in the logit, `dm/da = m (p - sigmoid(d) b' / t)` (the
     /// scale's derivative is `p / (1 - p)`, the keep indicator's `-keep drop b' / t`).
     pub(crate) fn mask_and_slope(&self, z: f32) -> (f32, f32) {
-        let (keep, drop) = self.keep_and_drop(z);
+        let (keep, drop) = Self::keep_and_drop(self.d(z));
         let m = keep * self.scale;
         (m, m * (self.p - drop * self.db / self.temperature))
     }

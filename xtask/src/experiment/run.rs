@@ -71,9 +71,11 @@ pub fn made_with_the_old_floor(text: &str) -> bool {
 /// 6e-8 (the rates' own range in the Fetch runs once they fall): a run of another learner, to be
 /// run again.
 pub fn made_before_concrete_eps(text: &str) -> bool {
-    let Ok(value) = serde_json::from_str::<serde_json::Value>(text) else {
-        return false;
-    };
+    serde_json::from_str::<serde_json::Value>(text).is_ok_and(|value| lacks_concrete_eps(&value))
+}
+
+/// [`made_before_concrete_eps`] of a parsed config.
+fn lacks_concrete_eps(value: &serde_json::Value) -> bool {
     let dropout = &value["learner"]["dropout"];
     dropout["kind"] == "concrete" && dropout.get("eps").is_none()
 }
@@ -131,10 +133,10 @@ impl RunConfig {
     /// is a concrete-dropout learner written without `eps` ([`made_before_concrete_eps`]).
     /// `None` if the text is no run config.
     pub fn from_written(text: &str) -> Option<RunConfig> {
-        if made_before_concrete_eps(text) {
+        let mut value: serde_json::Value = serde_json::from_str(text).ok()?;
+        if lacks_concrete_eps(&value) {
             return None;
         }
-        let mut value: serde_json::Value = serde_json::from_str(text).ok()?;
         if let Some(head) = value
             .pointer_mut("/learner/head")
             .and_then(serde_json::Value::as_object_mut)
