@@ -74,7 +74,7 @@ impl Adam {
     /// bias-corrected step, each element in one pass. `path` (the module path) is joined only for a
     /// parameter's first step: it names the parameter in the saved state and does not change.
     #[allow(clippy::too_many_arguments)]
-    fn update(
+    pub(crate) fn update(
         &mut self,
         id: u64,
         path: &[String],
@@ -125,6 +125,24 @@ impl Adam {
                 *p -= ((*m1 * combined_factor) / (m2.sqrt() + epsilon)) * lr;
             }
         }
+    }
+
+    /// Each parameter's id, module path, shape and steps taken, and its moments.
+    #[cfg(test)]
+    pub(crate) fn entries(&self) -> Vec<(u64, String, Vec<usize>, usize, &[f32], &[f32])> {
+        self.state
+            .iter()
+            .map(|(id, m)| {
+                (
+                    *id,
+                    m.path.clone(),
+                    m.shape.clone(),
+                    m.time,
+                    &m.first[..],
+                    &m.second[..],
+                )
+            })
+            .collect()
     }
 
     /// The state as a burnpack, byte for byte what burn's `ModuleOptimizer::into_bytes` writes
@@ -290,13 +308,10 @@ impl ModuleMapper for Stepper<'_> {
         let Some(grad) = self.grads.remove::<D>(id) else {
             return Param::from_mapped_value(id, tensor, mapper);
         };
-        let require_grad = tensor.is_require_grad();
-        let strategy = tensor.gradient_checkpointing_strategy();
-        let shape = tensor.shape();
         // Multiplying by 1 leaves every value as it is, so no clipping scales by 1.
         let scale = self.adam.clip_norm.map_or(1.0, |max| clip_scale(&grad, max));
-        let inner = tensor.inner();
-        let device = inner.device();
+        let (like, inner) = ParamLike::split(tensor);
+        let shape = like.shape.clone();
         let mut values = to_f32(inner.into_data());
         let grad = to_f32(grad.into_data());
         self.adam.update(
@@ -308,13 +323,45 @@ impl ModuleMapper for Stepper<'_> {
             scale,
             self.lr,
         );
-        let mut updated = Tensor::from_inner(Tensor::<D>::from_data(TensorData::new(values, shape), &device));
-        if let Some(strategy) = strategy {
-            updated = updated.with_gradient_checkpointing_strategy(strategy);
+        Param::from_mapped_value(id, like.tensor(values), mapper)
+    }
+}
+
+/// What a parameter's autodiff tensor is besides its values: shape, device, whether it requires a
+/// gradient, its checkpointing strategy.
+pub(crate) struct ParamLike {
+    shape: burn::tensor::Shape,
+    device: burn::tensor::Device,
+    require_grad: bool,
+    strategy: Option<burn::tensor::GradientCheckpointingStrategy>,
+}
+
+impl ParamLike {
+    /// `tensor`'s settings, and its values as a tensor without autodiff.
+    pub(crate) fn split<const D: usize>(tensor: Tensor<D>) -> (Self, Tensor<D>) {
+        let require_grad = tensor.is_require_grad();
+        let strategy = tensor.gradient_checkpointing_strategy();
+        let shape = tensor.shape();
+        let inner = tensor.inner();
+        let like = ParamLike {
+            shape,
+            device: inner.device(),
+            require_grad,
+            strategy,
+        };
+        (like, inner)
+    }
+
+    /// A tensor of `values` with these settings.
+    pub(crate) fn tensor<const D: usize>(self, values: Vec<f32>) -> Tensor<D> {
+        let data = TensorData::new(values, self.shape);
+        let mut tensor = Tensor::from_inner(Tensor::<D>::from_data(data, &self.device));
+        if let Some(strategy) = self.strategy {
+            tensor = tensor.with_gradient_checkpointing_strategy(strategy);
         }
-        if require_grad {
-            updated = updated.require_grad();
+        if self.require_grad {
+            tensor = tensor.require_grad();
         }
-        Param::from_mapped_value(id, updated, mapper)
+        tensor
     }
 }

@@ -1,4 +1,5 @@
-//! Flush-to-zero while a net computes, as TensorFlow does on CPU (the original code's framework).
+//! The CPU's floating-point state while a net computes: flush-to-zero, as TensorFlow does on CPU
+//! (the original code's framework), and clean AVX registers after faer's matrix kernels.
 //!
 //! Adam's first moment of a parameter whose gradient is exactly zero (a bias behind a dead ReLU)
 //! decays by 0.9 per step and becomes subnormal after about 800 steps; x86 arithmetic on subnormal
@@ -45,6 +46,27 @@ impl Drop for FlushDenormals {
             unsafe { std::arch::x86_64::_mm_setcsr(self.saved) };
         }
     }
+}
+
+/// Clears the upper halves of the AVX registers (`vzeroupper`) where the CPU has AVX.
+///
+/// faer's x86 matrix kernels return with them in use. Until something clears them, every
+/// legacy-SSE instruction that follows (this crate's scalar float code, built for baseline x86_64,
+/// and libm's functions) waits on them: glibc's `expf` took 140 ns a call instead of 8 after one
+/// product on the 2-core AMD EPYC build machine (crates/il-nets/README.md, "Benchmarks").
+pub(crate) fn clear_upper_avx() {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX (checked above). `vzeroupper` zeroes only the registers' upper
+        // halves, which hold no value of the code around it (built without AVX).
+        unsafe { zero_upper() }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn zero_upper() {
+    std::arch::x86_64::_mm256_zeroupper();
 }
 
 #[cfg(test)]

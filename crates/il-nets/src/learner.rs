@@ -15,6 +15,7 @@ use rand::seq::SliceRandom;
 use crate::adam::Adam;
 use crate::config::{Backend, DropoutConfig, HeadConfig, NetConfig, NetParams};
 use crate::error::NetsError;
+use crate::fused::{self, Fused};
 use crate::net::{Net, Noise, gaussian_mean};
 
 /// Most rows (states x passes) one committee forward takes; larger requests are split.
@@ -283,6 +284,17 @@ impl NetLearner {
 
     /// One update: warm-started epochs of shuffled minibatches over the whole labelled set.
     pub fn train(&mut self, data: &LabelledSet, rng: &mut SeededRng) -> Result<UpdateStats, NetsError> {
+        self.train_with(data, rng, true)
+    }
+
+    /// [`train`](Self::train), through burn's graph when `plain_buffers` is false even where the
+    /// plain-buffer update applies (the tests compare the two).
+    pub(crate) fn train_with(
+        &mut self,
+        data: &LabelledSet,
+        rng: &mut SeededRng,
+        plain_buffers: bool,
+    ) -> Result<UpdateStats, NetsError> {
         let _flush = crate::denormals::FlushDenormals::new();
         if data.is_empty() {
             return Err(NetsError::EmptyData);
@@ -300,6 +312,12 @@ impl NetLearner {
         let mut epoch_steps = 0usize;
         let batch_size = t.batch_size_for(n);
         let out_of_steps = |steps: usize| t.max_steps.is_some_and(|m| steps >= m);
+        // The dense concrete-dropout learners train on plain buffers (`fused.rs`), the same
+        // arithmetic as the graph below up to rounding, with the same draws.
+        let mut fused = fused::loss_settings(&self.params)
+            .filter(|_| plain_buffers)
+            .map(|loss| Fused::from_net(&model, loss));
+        let mut fused_sum = 0.0f32;
         'epochs: for _ in 0..t.epochs {
             if out_of_steps(steps) {
                 break;
@@ -318,9 +336,17 @@ impl NetLearner {
                     xb.extend_from_slice(&x_all[i * d..(i + 1) * d]);
                     yb.extend_from_slice(&y_all[i * dims..(i + 1) * dims]);
                 }
+                let noise = self.sample_noise(rows, rng, &self.device, true);
+                if let Some(f) = fused.as_mut() {
+                    let value = f.loss_and_gradient(&xb, &yb, rows, &noise.sites, n);
+                    f.step(&mut self.optim, t.learning_rate as f32, t.grad_clip_norm);
+                    fused_sum = if epoch_steps == 0 { value } else { fused_sum + value };
+                    steps += 1;
+                    epoch_steps += 1;
+                    continue;
+                }
                 let x = tensor2(xb, rows, d, &self.device);
                 let y = tensor2(yb, rows, dims, &self.device);
-                let noise = self.sample_noise(rows, rng, &self.device, true);
                 let loss = self.loss(&model, x, y, &noise, n);
                 let detached = loss.clone().detach();
                 epoch_loss = Some(match epoch_loss {
@@ -333,10 +359,16 @@ impl NetLearner {
                 epoch_steps += 1;
             }
         }
+        let loss = match fused {
+            Some(f) => {
+                model = f.write_to(model);
+                (epoch_steps > 0).then(|| f64::from(fused_sum) / epoch_steps as f64)
+            }
+            None => epoch_loss.map(|l| f64::from(to_vec(l)[0]) / epoch_steps as f64),
+        };
         self.model = model;
         self.valid = self.model.valid();
         self.updates += 1;
-        let loss = epoch_loss.map(|l| f64::from(to_vec(l)[0]) / epoch_steps as f64);
         if let Some(l) = loss.filter(|l| !l.is_finite()) {
             return Err(NetsError::NotFinite {
                 what: "training loss".into(),

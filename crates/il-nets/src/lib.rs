@@ -18,6 +18,9 @@ mod config;
 mod denormals;
 mod error;
 mod export;
+mod fused;
+#[cfg(test)]
+mod fused_tests;
 mod learner;
 #[cfg(test)]
 mod loss_tests;

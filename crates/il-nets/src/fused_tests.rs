@@ -1,0 +1,239 @@
+//! The plain-buffer update of the dense concrete-dropout learners (`fused.rs`) against burn's
+//! graph: the loss and every gradient of one minibatch, and whole updates with Adam.
+
+use std::collections::BTreeMap;
+
+use burn::optim::GradientsParams;
+use burn::tensor::Tensor;
+use il_core::{Action, Check, Driver, LabelledSet, Observation, SeededRng};
+use rand::{RngExt, SeedableRng};
+
+use crate::config::{DropoutConfig, GaussianLoss, HeadConfig, NetConfig};
+use crate::fused::{self, Fused};
+use crate::learner::{NetLearner, tensor2, to_vec};
+
+/// The Fetch learner, smaller: concrete dropout on every dense layer, the heteroscedastic loss
+/// with the bounded log-variance, clipping at 50.
+fn fetch_like() -> NetConfig {
+    NetConfig::gaussian(6, vec![1.0, 0.5, 2.0], vec![24, 20])
+}
+
+/// The learners the update applies to, each with a name.
+fn cases() -> Vec<(&'static str, NetConfig)> {
+    let mut unbounded = fetch_like();
+    unbounded.head = HeadConfig::Gaussian {
+        max_action: vec![1.0, 0.5, 2.0],
+        loss: GaussianLoss::Heteroscedastic,
+        log_var_min: None,
+    };
+    let mut mse = fetch_like();
+    mse.head = HeadConfig::Gaussian {
+        max_action: vec![1.0, 0.5, 2.0],
+        loss: GaussianLoss::Mse,
+        log_var_min: None,
+    };
+    mse.training.l2 = 1e-3;
+    mse.training.grad_clip_norm = Some(1e-2);
+    let mut tiny_rates = fetch_like();
+    tiny_rates.dropout = DropoutConfig::Concrete {
+        init_rate: 1e-6,
+        temperature: 0.1,
+        length_scale: 0.3,
+        eps: crate::DEFAULT_CONCRETE_EPS,
+    };
+    vec![
+        ("fetch-like", fetch_like()),
+        ("unbounded log-variance", unbounded),
+        ("mse, l2, clipped", mse),
+        ("rates near eps", tiny_rates),
+    ]
+}
+
+/// A minibatch: inputs in [-2, 2], actions in [-1, 1] of which a quarter are exactly -1 or 1, as
+/// the scripted experts label.
+fn batch(learner: &NetLearner, rows: usize, rng: &mut SeededRng) -> (Vec<f32>, Vec<f32>) {
+    let (inputs, dims) = (learner.params().obs_len(), learner.params().out_dim());
+    let x = (0..rows * inputs).map(|_| rng.random_range(-2.0..2.0)).collect();
+    let y = (0..rows * dims)
+        .map(|_| match rng.random_range(0..8) {
+            0 => -1.0,
+            1 => 1.0,
+            _ => rng.random_range(-1.0..1.0),
+        })
+        .collect();
+    (x, y)
+}
+
+/// `got` within `rel` of `want`'s largest magnitude (and a floor of 1e-7), element by element.
+fn assert_close(got: &[f32], want: &[f32], rel: f32, what: &str) {
+    assert_eq!(got.len(), want.len(), "{what}: lengths");
+    let scale = want.iter().fold(0.0f32, |m, v| m.max(v.abs())).max(1e-7);
+    for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        assert!(
+            (g - w).abs() <= rel * scale,
+            "{what}[{i}]: {g} against {w} (largest magnitude {scale})"
+        );
+    }
+}
+
+#[test]
+fn the_learners_it_applies_to_are_the_dense_concrete_gaussian_ones() {
+    assert!(fused::applies(&fetch_like().check().unwrap()));
+    let mut mc = fetch_like();
+    mc.dropout = DropoutConfig::Mc { rate: 0.05 };
+    assert!(!fused::applies(&mc.check().unwrap()));
+    let categorical = NetConfig::categorical(8, 4, vec![16]);
+    assert!(!fused::applies(&categorical.check().unwrap()));
+}
+
+/// How far a rate logit's gradient (and Adam's moments of it) may be from the graph's. burn
+/// differentiates the regulariser's `q ln q` (`q = sigmoid(-a)`) through `q (1 - q)`, whose
+/// `1 - q` keeps only about `6e-8 / p` of its digits in f32 when the rate `p` is small: at
+/// `p = 1e-6` the graph's gradient is off by up to several tenths of a percent. Ours uses
+/// `d/da (p ln p + q ln q) = p q a`, which has no such cancellation.
+const RATE_LOGIT_REL: f32 = 1e-2;
+
+#[test]
+fn one_minibatchs_loss_and_every_gradient_are_the_graphs() {
+    for (name, config) in cases() {
+        let learner = NetLearner::new(config, 5).unwrap();
+        let mut rng = SeededRng::seed_from_u64(2);
+        // Three minibatches, the rates moved off their initial value in between.
+        for (step, rows) in [7usize, 32, 1].into_iter().enumerate() {
+            let what = format!("{name}, minibatch {step}");
+            let (x, y) = batch(&learner, rows, &mut rng);
+            let noise = learner.sample_noise(rows, &mut rng, &learner.device, true);
+            let (d, dims) = (learner.params().obs_len(), learner.params().out_dim());
+            let loss = learner.loss(
+                &learner.model,
+                tensor2(x.clone(), rows, d, &learner.device),
+                tensor2(y.clone(), rows, dims, &learner.device),
+                &noise,
+                40,
+            );
+            let want_loss = to_vec(loss.clone())[0];
+            let grads = GradientsParams::from_grads(loss.backward(), &learner.model);
+
+            let mut plain = Fused::from_net(&learner.model, fused::loss_settings(learner.params()).unwrap());
+            let got_loss = plain.loss_and_gradient(&x, &y, rows, &noise.sites, 40);
+            assert_close(&[got_loss], &[want_loss], 1e-5, &format!("{what}: loss"));
+            let got = plain.gradients();
+            let mut checked = 0;
+            for (i, layer) in learner.model.dense().enumerate() {
+                let layer_name = learner.model.dense_name(i);
+                let p_logit = layer.p_logit.as_ref().unwrap();
+                for (id, param, part) in [
+                    (layer.weight.id, layer.weight.val(), "weight"),
+                    (layer.bias.id, layer.bias.val(), "bias"),
+                    (p_logit.id, p_logit.val(), "rate logit"),
+                ] {
+                    let want: Tensor<2> = grads.get::<2>(id).expect("every parameter has a gradient");
+                    let _ = param;
+                    let rel = if part == "rate logit" { RATE_LOGIT_REL } else { 1e-4 };
+                    assert_close(
+                        &got[&id.val()],
+                        &to_vec(want),
+                        rel,
+                        &format!("{what}: {layer_name} {part}"),
+                    );
+                    checked += 1;
+                }
+            }
+            assert_eq!(checked, got.len(), "{what}: every parameter checked");
+        }
+    }
+}
+
+/// `count` labelled states of `learner`'s shapes, drawn from `seed`.
+fn labelled(learner: &NetLearner, count: usize, seed: u64) -> LabelledSet {
+    let mut rng = SeededRng::seed_from_u64(seed);
+    let (x, y) = batch(learner, count, &mut rng);
+    let (d, dims) = (learner.params().obs_len(), learner.params().out_dim());
+    let mut data = LabelledSet::new();
+    for i in 0..count {
+        data.push(
+            Observation::vector(x[i * d..(i + 1) * d].to_vec()),
+            Action::Continuous(y[i * dims..(i + 1) * dims].to_vec()),
+            Driver::Learner,
+            0,
+        );
+    }
+    data
+}
+
+fn weights(learner: &NetLearner) -> BTreeMap<String, Vec<f32>> {
+    let mut out = BTreeMap::new();
+    for (i, layer) in learner.model.dense().enumerate() {
+        let name = learner.model.dense_name(i);
+        out.insert(format!("{name}.weight"), to_vec(layer.weight.val()));
+        out.insert(format!("{name}.bias"), to_vec(layer.bias.val()));
+        out.insert(format!("{name}.p_logit"), to_vec(layer.p_logit.as_ref().unwrap().val()));
+    }
+    out
+}
+
+#[test]
+fn whole_updates_give_the_graphs_weights_adam_state_and_statistics() {
+    for (name, mut config) in cases() {
+        config.training.epochs = 2;
+        let mut ours = NetLearner::new(config.clone(), 9).unwrap();
+        let mut graph = NetLearner::new(config, 9).unwrap();
+        // Two updates (the second warm-started, with Adam's moments), 45 states: minibatches of
+        // 32 and 13.
+        for update in 0..2 {
+            let what = format!("{name}, update {update}");
+            let data = labelled(&ours, 45, 100 + update);
+            let a = ours
+                .train_with(&data, &mut SeededRng::seed_from_u64(update), true)
+                .unwrap();
+            let b = graph
+                .train_with(&data, &mut SeededRng::seed_from_u64(update), false)
+                .unwrap();
+            assert_eq!(a.steps, b.steps, "{what}: steps");
+            assert_close(
+                &[a.loss.unwrap() as f32],
+                &[b.loss.unwrap() as f32],
+                1e-4,
+                &format!("{what}: loss"),
+            );
+            let rates = |s: &il_core::UpdateStats| s.dropout_rates.iter().map(|&r| r as f32).collect::<Vec<_>>();
+            assert_close(&rates(&a), &rates(&b), 1e-4, &format!("{what}: rates"));
+            let (wa, wb) = (weights(&ours), weights(&graph));
+            for (param, want) in &wb {
+                assert_close(&wa[param], want, 1e-4, &format!("{what}: {param}"));
+            }
+            assert_ne!(
+                weights(&NetLearner::new(ours.config().clone(), 9).unwrap()),
+                wa,
+                "{what}: trained"
+            );
+            let (ea, eb) = (ours.optim.entries(), graph.optim.entries());
+            assert_eq!(ea.len(), eb.len(), "{what}: Adam's parameters");
+            for (x, y) in ea.iter().zip(&eb) {
+                assert_eq!(
+                    (x.0, &x.1, &x.2, x.3),
+                    (y.0, &y.1, &y.2, y.3),
+                    "{what}: Adam's state names"
+                );
+                let rel = if x.1.ends_with("p_logit") { RATE_LOGIT_REL } else { 1e-3 };
+                assert_close(x.4, y.4, rel, &format!("{what}: {} first moment", x.1));
+                assert_close(x.5, y.5, 2.0 * rel, &format!("{what}: {} second moment", x.1));
+            }
+            // Predictions read the trained weights.
+            let obs = Observation::vector(vec![0.3; 6]);
+            let (pa, pb) = (ours.predict(&[&obs]).unwrap(), graph.predict(&[&obs]).unwrap());
+            assert_close(&pa.values, &pb.values, 1e-4, &format!("{what}: predictions"));
+        }
+    }
+}
+
+#[test]
+fn the_same_seed_gives_the_same_update_bit_for_bit() {
+    let run = || {
+        let mut learner = NetLearner::new(fetch_like(), 4).unwrap();
+        let data = labelled(&learner, 40, 8);
+        let stats = learner.train(&data, &mut SeededRng::seed_from_u64(1)).unwrap();
+        (weights(&learner), stats.loss)
+    };
+    assert_eq!(run(), run());
+}
