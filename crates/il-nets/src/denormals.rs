@@ -10,7 +10,8 @@
 //! same inputs give the same outputs, now with subnormals read and written as zero.
 #![allow(unsafe_code)]
 
-/// Flush-to-zero and denormals-are-zero on this thread until dropped (x86_64; a no-op elsewhere).
+/// Flush-to-zero and denormals-are-zero on this thread until dropped, from clean AVX registers
+/// (x86_64; a no-op elsewhere).
 pub(crate) struct FlushDenormals {
     #[cfg(target_arch = "x86_64")]
     saved: u32,
@@ -30,6 +31,9 @@ impl FlushDenormals {
             // exception masks stay as they were, and Drop restores the register.
             let saved = unsafe { _mm_getcsr() };
             unsafe { _mm_setcsr(saved | FTZ_DAZ) };
+            // A net's computation starts with clean AVX registers, whatever ran before it on
+            // this thread (faer's products in a selector, say).
+            clear_upper_avx();
             FlushDenormals { saved }
         }
         #[cfg(not(target_arch = "x86_64"))]
