@@ -132,13 +132,18 @@ pub fn project_root() -> PathBuf {
         .to_path_buf()
 }
 
-/// The commit the code ran at, `-dirty` when tracked files outside `docs/` (which this report
-/// rewrites) have changes.
+/// The commit the code ran at, `-dirty` when tracked files outside `docs/` (which the report
+/// rewrites) and `results/` (which the runs write) have changes.
 pub fn commit() -> String {
+    commit_at(&project_root())
+}
+
+/// [`commit`] of the git work tree at `root`.
+fn commit_at(root: &std::path::Path) -> String {
     let git = |args: &[&str]| {
         std::process::Command::new("git")
             .args(args)
-            .current_dir(project_root())
+            .current_dir(root)
             .output()
             .ok()
             .filter(|o| o.status.success())
@@ -154,6 +159,7 @@ pub fn commit() -> String {
         "--",
         ".",
         ":(exclude)docs",
+        ":(exclude)results",
     ]) {
         Some(changes) if changes.is_empty() => hash,
         _ => format!("{hash}-dirty"),
@@ -162,6 +168,45 @@ pub fn commit() -> String {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_commit_is_dirty_for_changed_code_and_not_for_changed_results_or_docs() {
+        let root = std::env::temp_dir().join(format!("qe-xtask-commit-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let git = |args: &[&str]| {
+            let out = std::process::Command::new("git")
+                .args(args)
+                .current_dir(&root)
+                .output()
+                .expect("git runs");
+            assert!(
+                out.status.success(),
+                "git {args:?}: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            String::from_utf8_lossy(&out.stdout).trim().to_string()
+        };
+        for dir in ["results/runs", "docs", "crates"] {
+            std::fs::create_dir_all(root.join(dir)).unwrap();
+        }
+        let write = |file: &str, text: &str| std::fs::write(root.join(file), text).unwrap();
+        write("results/runs/records.jsonl", "{}\n");
+        write("docs/REPORT.md", "report\n");
+        write("crates/lib.rs", "// code\n");
+        git(&["init", "-q"]);
+        git(&["add", "."]);
+        git(&["-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "c"]);
+        let hash = git(&["rev-parse", "--short", "HEAD"]);
+        assert_eq!(super::commit_at(&root), hash);
+        // A run's records and a regenerated report are outputs, not code.
+        write("results/runs/records.jsonl", "{}\n{}\n");
+        write("docs/REPORT.md", "report, regenerated\n");
+        std::fs::remove_file(root.join("results/runs/records.jsonl")).unwrap();
+        assert_eq!(super::commit_at(&root), hash);
+        write("crates/lib.rs", "// code, changed\n");
+        assert_eq!(super::commit_at(&root), format!("{hash}-dirty"));
+        std::fs::remove_dir_all(&root).unwrap();
+    }
+
     #[test]
     fn an_error_line_says_each_cause_once() {
         let env = il_core::EnvError::Other("env `x` exited (exit status: 1)".into());

@@ -163,7 +163,8 @@ pub struct Invocation {
     /// Its process id (with `started_unix`, it names the invocation's file).
     #[serde(default)]
     pub pid: u32,
-    /// The commit its code was built from (`-dirty` with uncommitted changes).
+    /// The commit its code was built from (`-dirty` with uncommitted changes outside `docs/` and
+    /// `results/`).
     #[serde(default)]
     pub commit: Option<String>,
     /// The figures of the runs it started (empty in files of older builds: see
