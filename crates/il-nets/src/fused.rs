@@ -21,13 +21,9 @@ use crate::learner::to_vec;
 use crate::net::{Net, Site};
 use crate::noise::ConcreteRate;
 
-/// Whether `params` trains with this update: an MLP with concrete dropout and a Gaussian head
-/// (the Fetch learners) on the flex backend. Every other learner trains through burn's graph.
-pub(crate) fn applies(params: &NetParams) -> bool {
-    loss_settings(params).is_some()
-}
-
-/// The loss settings of the learners this update applies to, as `NetLearner::loss` reads them.
+/// The loss settings, as `NetLearner::loss` reads them, of the learners that train with this
+/// update: an MLP with concrete dropout and a Gaussian head (the Fetch learners) on the flex
+/// backend. `None` for every other learner, which trains through burn's graph.
 pub(crate) fn loss_settings(params: &NetParams) -> Option<Loss> {
     let config = params.config();
     let (

@@ -78,12 +78,18 @@ fn assert_close(got: &[f32], want: &[f32], rel: f32, what: &str) {
 
 #[test]
 fn the_learners_it_applies_to_are_the_dense_concrete_gaussian_ones() {
-    assert!(fused::applies(&fetch_like().check().unwrap()));
+    let applies = |config: NetConfig| fused::loss_settings(&config.check().unwrap()).is_some();
+    assert!(applies(fetch_like()));
     let mut mc = fetch_like();
     mc.dropout = DropoutConfig::Mc { rate: 0.05 };
-    assert!(!fused::applies(&mc.check().unwrap()));
-    let categorical = NetConfig::categorical(8, 4, vec![16]);
-    assert!(!fused::applies(&categorical.check().unwrap()));
+    assert!(!applies(mc));
+    assert!(!applies(NetConfig::categorical(8, 4, vec![16])));
+    #[cfg(feature = "ndarray")]
+    {
+        let mut ndarray = fetch_like();
+        ndarray.backend = crate::config::Backend::NdArray;
+        assert!(!applies(ndarray));
+    }
 }
 
 /// How far a rate logit's gradient (and Adam's moments of it) may be from the graph's. burn
