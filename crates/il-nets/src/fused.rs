@@ -184,9 +184,7 @@ impl Fused {
             let rate = ConcreteRate::from_logit(layer.a, t, *eps);
             layer.mask.resize(z.len(), 0.0);
             layer.slope.resize(z.len(), 0.0);
-            for ((m, s), &z) in layer.mask.iter_mut().zip(layer.slope.iter_mut()).zip(z) {
-                (*m, *s) = rate.mask_and_slope(z);
-            }
+            rate.masks_and_slopes(z, &mut layer.mask, &mut layer.slope);
             layer.masked = input.iter().zip(&layer.mask).map(|(v, m)| v * m).collect();
             layer.input = input;
             layer.out.resize(rows * layer.n, 0.0);

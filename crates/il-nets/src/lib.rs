@@ -26,6 +26,8 @@ mod learner;
 mod loss_tests;
 mod net;
 mod noise;
+#[cfg(test)]
+mod noise_tests;
 mod persist;
 
 pub use config::{

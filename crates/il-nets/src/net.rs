@@ -101,7 +101,8 @@ impl Dense {
                     .val();
                 let a = to_vec(p_logit.clone())[0];
                 let rate = ConcreteRate::from_logit(a, temperature, *eps);
-                let (masks, slopes): (Vec<f32>, Vec<f32>) = z.iter().map(|&z| rate.mask_and_slope(z)).unzip();
+                let (mut masks, mut slopes) = (vec![0.0; z.len()], vec![0.0; z.len()]);
+                rate.masks_and_slopes(z, &mut masks, &mut slopes);
                 let (rows, width, device) = (*rows, z.len() / rows, x.device());
                 let mask = tensor2(masks, rows, width, &device);
                 let slope = tensor2(slopes, rows, width, &device);

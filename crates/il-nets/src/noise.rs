@@ -43,8 +43,11 @@ impl NetLearner {
                 }
             }
             DropoutConfig::Concrete { temperature, eps, .. } => {
-                let mut draws =
-                    |count: usize| -> Vec<f32> { (0..count).map(|_| logistic(rng.random::<f32>(), eps)).collect() };
+                let mut draws = |count: usize| -> Vec<f32> {
+                    let mut z: Vec<f32> = (0..count).map(|_| rng.random::<f32>()).collect();
+                    logistic_in_place(&mut z, eps);
+                    z
+                };
                 let sites = if train {
                     dense
                         .iter()
@@ -66,7 +69,8 @@ impl NetLearner {
                                 .rate_logit()
                                 .expect("every dense layer has a rate with concrete dropout");
                             let rate = ConcreteRate::from_logit(a, temperature, eps);
-                            let m = draws(rows * w).into_iter().map(|z| rate.mask(z)).collect();
+                            let mut m = draws(rows * w);
+                            rate.masks_in_place(&mut m);
                             Some(Site::Mask(tensor2(m, rows, w, device)))
                         })
                         .collect()
@@ -91,9 +95,70 @@ pub(crate) struct ConcreteRate {
 }
 
 /// `log(u + eps) - log(1 - u + eps)` of a uniform `u` in [0, 1): a logistic draw, as the
-/// original's (infinite, and harmless, for `u = 0` without `eps`).
+/// original's (`-inf`, and harmless, for `u = 0` without `eps`).
 pub(crate) fn logistic(u: f32, eps: f32) -> f32 {
-    ((u + eps) / (1.0 - u + eps)).ln()
+    ln_positive((u + eps) / (1.0 - u + eps))
+}
+
+/// [`logistic`] of every value of `u`, in place.
+pub(crate) fn logistic_in_place(u: &mut [f32], eps: f32) {
+    for v in u {
+        *v = logistic(*v, eps);
+    }
+}
+
+/// `ln x` for a positive normal `x` (and `-inf` for 0): Cephes' `logf` (S. L. Moshier), its
+/// reduction to `[sqrt(1/2), sqrt(2))` and polynomial, within 1 ulp of the exact value
+/// (`noise_tests.rs`). Written without branches or calls, so that a loop over a buffer of draws
+/// runs in SIMD registers where libm's `logf` is one call per value.
+#[inline(always)]
+#[allow(clippy::excessive_precision)]
+pub(crate) fn ln_positive(x: f32) -> f32 {
+    const SQRT_HALF: f32 = 0.707_106_781_186_547_5;
+    let bits = x.to_bits();
+    // x = m 2^e with m in [0.5, 1), then m in [sqrt(1/2), sqrt(2)).
+    // Wrapping arithmetic: no overflow check (the dev profile checks), so loops vectorise.
+    let e = ((bits >> 23) as i32).wrapping_sub(126);
+    let m = f32::from_bits((bits & 0x007f_ffff) | 0x3f00_0000);
+    let small = m < SQRT_HALF;
+    let e = e.wrapping_sub(i32::from(small)) as f32;
+    let f = if small { m + m - 1.0 } else { m - 1.0 };
+    let z = f * f;
+    let p = (((((((7.037_683_629_2e-2 * f - 1.151_461_031_0e-1) * f + 1.167_699_874_0e-1) * f - 1.242_014_084_6e-1)
+        * f
+        + 1.424_932_278_7e-1)
+        * f
+        - 1.666_805_766_5e-1)
+        * f
+        + 2.000_071_476_5e-1)
+        * f
+        - 2.499_999_399_3e-1)
+        * f
+        + 3.333_333_117_4e-1;
+    let y = f * z * p + -2.121_944_40e-4 * e - 0.5 * z;
+    let ln = f + y + 0.693_359_375 * e;
+    if x == 0.0 { f32::NEG_INFINITY } else { ln }
+}
+
+/// `e^x` for `x <= 0`, 0 below -87 (where it leaves f32's normal range): Cephes' `expf` (S. L.
+/// Moshier), `x = n ln 2 + r` and a polynomial in `r`, within 1 ulp of the exact value
+/// (`noise_tests.rs`). Without branches or calls, as [`ln_positive`].
+#[inline(always)]
+#[allow(clippy::excessive_precision)]
+pub(crate) fn exp_nonpositive(x: f32) -> f32 {
+    // Adding and subtracting 1.5 * 2^23 rounds to the nearest integer.
+    const ROUND: f32 = 12_582_912.0;
+    let clamped = x.max(-87.0);
+    let n = (clamped * std::f32::consts::LOG2_E + ROUND) - ROUND;
+    let r = clamped - n * 0.693_359_375 - n * -2.121_944_40e-4;
+    let p = ((((1.987_569_150_0e-4 * r + 1.398_199_950_7e-3) * r + 8.333_451_907_3e-3) * r + 4.166_579_589_4e-2) * r
+        + 1.666_666_545_9e-1)
+        * r
+        + 5.000_000_120_1e-1;
+    let y = p * (r * r) + r + 1.0;
+    // n is in [-126, 0]; wrapping arithmetic as in `ln_positive`.
+    let scale = f32::from_bits(((n as i32).wrapping_add(127) as u32) << 23);
+    if x < -87.0 { 0.0 } else { y * scale }
 }
 
 impl ConcreteRate {
@@ -120,43 +185,46 @@ impl ConcreteRate {
     }
 
     /// `d = (b + z) / t` of the draw `z`.
+    #[inline(always)]
     fn d(&self, z: f32) -> f32 {
         (self.b + z) / self.temperature
     }
 
-    /// `(keep, drop)` = `(sigmoid(-d), sigmoid(d))`, each from the exponential of the
-    /// non-positive side so that nothing overflows and `drop` keeps its digits when it is tiny.
+    /// `(keep, drop)` = `(sigmoid(-d), sigmoid(d))`, both from `e = exp(-|d|)` so that nothing
+    /// overflows and `drop` keeps its digits when it is tiny.
+    #[inline(always)]
     fn keep_and_drop(d: f32) -> (f32, f32) {
-        // Below -87 `expf` is under f32's least normal number and takes libm's underflow path
-        // (errno), common once the rates have fallen near 0; 0 is its value to within 1e-38.
-        let exp = |x: f32| if x < -87.0 { 0.0 } else { x.exp() };
-        if d <= 0.0 {
-            let e = exp(d);
-            let keep = 1.0 / (1.0 + e);
-            (keep, e * keep)
-        } else {
-            let e = exp(-d);
-            let drop = 1.0 / (1.0 + e);
-            (e * drop, drop)
-        }
+        let e = exp_nonpositive(-d.abs());
+        let near = 1.0 / (1.0 + e);
+        let far = e * near;
+        if d <= 0.0 { (near, far) } else { (far, near) }
     }
 
-    /// The relaxed mask `m(z)`. Below `d = -17`, `exp(d) < 2^-24` and `1 + exp(d)` rounds to 1:
-    /// the mask is the scale itself, the same bits without the exponential (most draws of a
-    /// committee once the rates are small).
+    /// The relaxed mask `m(z)`.
     pub(crate) fn mask(&self, z: f32) -> f32 {
-        let d = self.d(z);
-        if d < -17.0 {
-            return self.scale;
+        Self::keep_and_drop(self.d(z)).0 * self.scale
+    }
+
+    /// [`mask`](Self::mask) of every draw of `z`, in place.
+    pub(crate) fn masks_in_place(&self, z: &mut [f32]) {
+        for v in z {
+            *v = self.mask(*v);
         }
-        Self::keep_and_drop(d).0 * self.scale
     }
 
     /// The mask and its derivative in the logit, `dm/da = m (p - sigmoid(d) b' / t)` (the
     /// scale's derivative is `p / (1 - p)`, the keep indicator's `-keep drop b' / t`).
+    #[inline(always)]
     pub(crate) fn mask_and_slope(&self, z: f32) -> (f32, f32) {
         let (keep, drop) = Self::keep_and_drop(self.d(z));
         let m = keep * self.scale;
         (m, m * (self.p - drop * self.db / self.temperature))
+    }
+
+    /// [`mask_and_slope`](Self::mask_and_slope) of every draw of `z`, into `masks` and `slopes`.
+    pub(crate) fn masks_and_slopes(&self, z: &[f32], masks: &mut [f32], slopes: &mut [f32]) {
+        for ((m, s), &z) in masks.iter_mut().zip(slopes.iter_mut()).zip(z) {
+            (*m, *s) = self.mask_and_slope(z);
+        }
     }
 }
