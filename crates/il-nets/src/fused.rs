@@ -16,7 +16,7 @@ use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 
 use crate::adam::{Adam, ParamLike};
-use crate::config::{DropoutConfig, HeadConfig, NetParams, TrunkConfig};
+use crate::config::{Backend, DropoutConfig, HeadConfig, NetParams, TrunkConfig};
 use crate::learner::to_vec;
 use crate::net::{Net, Site};
 use crate::noise::ConcreteRate;
@@ -38,23 +38,14 @@ pub(crate) fn loss_settings(params: &NetParams) -> Option<Loss> {
     else {
         return None;
     };
-    is_flex(config.backend).then(|| Loss {
+    // A checked config names only a backend this build has.
+    (config.backend == Backend::Flex).then(|| Loss {
         max_action: max_action.clone(),
         log_var: params.heteroscedastic().then(|| params.log_var_min()),
         l2: config.training.l2,
         length_scale: *length_scale,
         temperature: *temperature,
     })
-}
-
-#[cfg(feature = "flex")]
-fn is_flex(backend: crate::config::Backend) -> bool {
-    backend == crate::config::Backend::Flex
-}
-
-#[cfg(not(feature = "flex"))]
-fn is_flex(_: crate::config::Backend) -> bool {
-    false
 }
 
 /// One dense layer's parameters and the buffers of a step through it.
@@ -170,23 +161,27 @@ impl Fused {
         let trunk = self.trunk;
         // Forward.
         for i in 0..self.layers.len() {
-            // The raw input for the first layer (and both heads of a net without hidden layers),
-            // else the activated output of the layer before (of the last hidden one, for the heads).
-            let input = if i == 0 || trunk == 0 {
-                x.to_vec()
+            let (before, rest) = self.layers.split_at_mut(i);
+            let layer = &mut rest[0];
+            // The raw input for the first layer, else the activated output of the layer before
+            // (of the last hidden one, for the heads; a checked MLP has at least one).
+            layer.input.clear();
+            if i == 0 {
+                layer.input.extend_from_slice(x);
             } else {
-                relu(&self.layers[i.min(trunk) - 1].out)
-            };
+                let source = &before[i.min(trunk) - 1].out;
+                layer.input.extend(source.iter().map(|&v| v.max(0.0)));
+            }
             let Some(Site::Concrete { z, eps, .. }) = &sites[i] else {
                 unreachable!("a training pass of concrete dropout has logistic draws at every layer")
             };
-            let layer = &mut self.layers[i];
             let rate = ConcreteRate::from_logit(layer.a, t, *eps);
             layer.mask.resize(z.len(), 0.0);
             layer.slope.resize(z.len(), 0.0);
             rate.masks_and_slopes(z, &mut layer.mask, &mut layer.slope);
-            layer.masked = input.iter().zip(&layer.mask).map(|(v, m)| v * m).collect();
-            layer.input = input;
+            layer.masked.clear();
+            let masked = layer.input.iter().zip(&layer.mask).map(|(v, m)| v * m);
+            layer.masked.extend(masked);
             layer.out.resize(rows * layer.n, 0.0);
             let (masked, w) = (view(&layer.masked, rows, layer.k), view(&layer.w, layer.k, layer.n));
             product(&mut layer.out, Accum::Replace, masked, w);
@@ -285,19 +280,24 @@ impl Fused {
     /// the regularisers.
     fn backward(&mut self, rows: usize) {
         for i in (0..self.layers.len()).rev() {
-            if i + 1 == self.trunk {
-                // The last hidden layer feeds both heads: its activation's gradient is their sum.
-                let mut d = vec![0.0f32; rows * self.layers[i].n];
-                for head in &self.layers[self.trunk..] {
-                    for ((g, dm), m) in d.iter_mut().zip(&head.d_masked).zip(&head.mask) {
+            if i < self.trunk {
+                // A hidden layer's activation feeds the next layer, or both heads after the last
+                // one: its gradient is the sum of theirs through their masks, then the ReLU's.
+                let (left, right) = self.layers.split_at_mut(i + 1);
+                let layer = &mut left[i];
+                let consumers: &[Layer] = if i + 1 == self.trunk { right } else { &right[..1] };
+                layer.d_out.clear();
+                layer.d_out.resize(rows * layer.n, 0.0);
+                for next in consumers {
+                    for ((g, dm), m) in layer.d_out.iter_mut().zip(&next.d_masked).zip(&next.mask) {
                         *g += dm * m;
                     }
                 }
-                self.set_relu_gradient(i, d);
-            } else if i + 1 < self.trunk {
-                let next = &self.layers[i + 1];
-                let d: Vec<f32> = next.d_masked.iter().zip(&next.mask).map(|(dm, m)| dm * m).collect();
-                self.set_relu_gradient(i, d);
+                for (g, o) in layer.d_out.iter_mut().zip(&layer.out) {
+                    if *o <= 0.0 {
+                        *g = 0.0;
+                    }
+                }
             }
             let layer = &mut self.layers[i];
             let (k, n) = (layer.k, layer.n);
@@ -329,17 +329,6 @@ impl Fused {
             );
             layer.d_a += d_a;
         }
-    }
-
-    /// Layer `i`'s output gradient from the gradient `d` of its activated output.
-    fn set_relu_gradient(&mut self, i: usize, mut d: Vec<f32>) {
-        let layer = &mut self.layers[i];
-        for (g, o) in d.iter_mut().zip(&layer.out) {
-            if *o <= 0.0 {
-                *g = 0.0;
-            }
-        }
-        layer.d_out = d;
     }
 
     /// One Adam step with learning rate `lr` from the gradients of the last
@@ -401,10 +390,6 @@ fn sum_of(values: impl Iterator<Item = f32>) -> f32 {
     }
     let [a, b, c, d, e, f, g, h] = lanes;
     ((a + b) + (c + d)) + ((e + f) + (g + h))
-}
-
-fn relu(values: &[f32]) -> Vec<f32> {
-    values.iter().map(|&v| v.max(0.0)).collect()
 }
 
 /// Each float parameter's module path and shape, as burn's optimiser mapper walks them.
