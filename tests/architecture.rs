@@ -216,9 +216,9 @@ fn every_source_file_opens_with_its_purpose_and_stays_short() {
 }
 
 #[test]
-fn unsafe_code_lives_only_in_the_denormals_module() {
+fn unsafe_code_lives_only_in_the_cpu_module() {
     for path in sources() {
-        if path.ends_with("il-nets/src/denormals.rs") || path.ends_with("tests/architecture.rs") {
+        if path.ends_with("il-nets/src/cpu.rs") || path.ends_with("tests/architecture.rs") {
             continue;
         }
         let text = std::fs::read_to_string(&path).unwrap();
@@ -226,7 +226,7 @@ fn unsafe_code_lives_only_in_the_denormals_module() {
             let code = line.split("//").next().unwrap_or_default();
             assert!(
                 !(code.contains("unsafe {") || code.contains("unsafe fn") || code.contains("unsafe impl")),
-                "{}:{}: unsafe code outside il-nets/src/denormals.rs",
+                "{}:{}: unsafe code outside il-nets/src/cpu.rs",
                 path.display(),
                 i + 1
             );

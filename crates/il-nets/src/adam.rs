@@ -17,6 +17,8 @@ use burn::optim::GradientsParams;
 use burn::tensor::{Bytes, Tensor, TensorData};
 use burn_pack::{Reader, Scalar, Writer};
 
+use crate::cpu::Kernel;
+
 const BETA_1: f32 = 0.9;
 const BETA_2: f32 = 0.999;
 const EPSILON: f32 = 1e-8;
@@ -74,6 +76,7 @@ impl Adam {
     /// bias-corrected step, each element in one pass. `path` (the module path) is joined only for a
     /// parameter's first step: it names the parameter in the saved state and does not change.
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     pub(crate) fn update(
         &mut self,
         id: u64,
@@ -314,16 +317,47 @@ impl ModuleMapper for Stepper<'_> {
         let shape = like.shape.clone();
         let mut values = to_f32(inner.into_data());
         let grad = to_f32(grad.into_data());
-        self.adam.update(
-            id.val(),
-            &self.path,
-            shape.as_slice(),
-            &mut values,
-            &grad,
+        crate::cpu::with_avx2(Update {
+            adam: self.adam,
+            id: id.val(),
+            path: &self.path,
+            shape: shape.as_slice(),
+            params: &mut values,
+            grad: &grad,
             scale,
-            self.lr,
-        );
+            lr: self.lr,
+        });
         Param::from_mapped_value(id, like.tensor(values), mapper)
+    }
+}
+
+/// [`Adam::update`]'s arguments, for `cpu::with_avx2`.
+struct Update<'a> {
+    adam: &'a mut Adam,
+    id: u64,
+    path: &'a [String],
+    shape: &'a [usize],
+    params: &'a mut [f32],
+    grad: &'a [f32],
+    scale: f32,
+    lr: f32,
+}
+
+impl Kernel for Update<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        let Update {
+            adam,
+            id,
+            path,
+            shape,
+            params,
+            grad,
+            scale,
+            lr,
+        } = self;
+        adam.update(id, path, shape, params, grad, scale, lr);
     }
 }
 

@@ -17,6 +17,7 @@ use faer::{Accum, MatMut, MatRef, Par};
 
 use crate::adam::{Adam, ParamLike};
 use crate::config::{Backend, DropoutConfig, HeadConfig, NetParams, TrunkConfig};
+use crate::cpu::Kernel;
 use crate::learner::to_vec;
 use crate::net::{Net, Site};
 use crate::noise::ConcreteRate;
@@ -95,13 +96,13 @@ pub(crate) struct Fused {
 }
 
 /// `dst = lhs rhs` (`Accum::Replace`) or `dst += lhs rhs` (`Accum::Add`), row-major `dst`, one thread.
-fn product(dst: &mut [f32], accum: Accum, lhs: MatRef<'_, f32>, rhs: MatRef<'_, f32>) {
+pub(crate) fn product(dst: &mut [f32], accum: Accum, lhs: MatRef<'_, f32>, rhs: MatRef<'_, f32>) {
     let dst = MatMut::from_row_major_slice_mut(dst, lhs.nrows(), rhs.ncols());
     matmul(dst, accum, lhs, rhs, 1.0, Par::Seq);
-    crate::denormals::clear_upper_avx();
+    crate::cpu::clear_upper_avx();
 }
 
-fn view(values: &[f32], rows: usize, cols: usize) -> MatRef<'_, f32> {
+pub(crate) fn view(values: &[f32], rows: usize, cols: usize) -> MatRef<'_, f32> {
     MatRef::from_row_major_slice(values, rows, cols)
 }
 
@@ -157,6 +158,25 @@ impl Fused {
         sites: &[Option<Site>],
         n_total: usize,
     ) -> f32 {
+        let batch = Batch {
+            x,
+            y,
+            rows,
+            sites,
+            n_total,
+        };
+        crate::cpu::with_avx2(LossAndGradient { fused: self, batch })
+    }
+
+    #[inline(always)]
+    fn loss_and_gradient_inline(&mut self, batch: Batch<'_>) -> f32 {
+        let Batch {
+            x,
+            y,
+            rows,
+            sites,
+            n_total,
+        } = batch;
         let t = self.loss.temperature;
         let trunk = self.trunk;
         // Forward.
@@ -198,6 +218,7 @@ impl Fused {
     }
 
     /// The data term and the gradient of the heads' outputs.
+    #[inline(always)]
     fn head_loss(&mut self, y: &[f32], rows: usize) -> f32 {
         let dims = self.loss.max_action.len();
         let r = rows as f32;
@@ -245,6 +266,7 @@ impl Fused {
 
     /// The concrete regulariser (once per action dimension with the heteroscedastic loss, as the
     /// original) and L2; their gradients start the parameters' gradients.
+    #[inline(always)]
     fn regularise(&mut self, n_total: usize) -> f32 {
         let n = n_total as f32;
         let copies = if self.loss.log_var.is_some() {
@@ -260,7 +282,7 @@ impl Fused {
             let a = layer.a;
             let p = 1.0 / (1.0 + (-a).exp());
             let q = 1.0 / (1.0 + a.exp());
-            let squares = sum_of(layer.w.iter().map(|w| w * w));
+            let squares = sum_of_squares(&layer.w);
             let k = layer.k as f32;
             total += copies * (w_reg * squares / q + d_reg * k * (p * p.ln() + q * q.ln()));
             if l2 > 0.0 {
@@ -278,6 +300,7 @@ impl Fused {
 
     /// The gradients from the heads' output gradients back to the first layer, added to those of
     /// the regularisers.
+    #[inline(always)]
     fn backward(&mut self, rows: usize) {
         for i in (0..self.layers.len()).rev() {
             if i < self.trunk {
@@ -319,14 +342,7 @@ impl Fused {
                 view(&layer.d_out, rows, n),
                 view(&layer.w, k, n).transpose(),
             );
-            let d_a = sum_of(
-                layer
-                    .d_masked
-                    .iter()
-                    .zip(&layer.input)
-                    .zip(&layer.slope)
-                    .map(|((g, x), s)| g * x * s),
-            );
+            let d_a = sum_of_products(&layer.d_masked, &layer.input, &layer.slope);
             layer.d_a += d_a;
         }
     }
@@ -335,9 +351,19 @@ impl Fused {
     /// [`loss_and_gradient`](Self::loss_and_gradient), each parameter's clipped to `clip_norm`
     /// (L2) first if set; the bias gradients are then cleared for the next step.
     pub(crate) fn step(&mut self, adam: &mut Adam, lr: f32, clip_norm: Option<f32>) {
+        crate::cpu::with_avx2(Step {
+            fused: self,
+            adam,
+            lr,
+            clip_norm,
+        })
+    }
+
+    #[inline(always)]
+    fn step_inline(&mut self, adam: &mut Adam, lr: f32, clip_norm: Option<f32>) {
         let scale = |g: &[f32]| {
             clip_norm.map_or(1.0, |max| {
-                let norm = sum_of(g.iter().map(|v| v * v)).sqrt();
+                let norm = sum_of_squares(g).sqrt();
                 (max / (norm + f32::MIN_POSITIVE)).min(1.0)
             })
         };
@@ -380,15 +406,86 @@ impl Fused {
     }
 }
 
-/// The sum of `values` in eight interleaved partial sums, added pairwise at the end: eight chains
-/// of additions where one chain would wait on each add in turn (a sum of the Fetch net's 65,536
-/// weights' squares took a fifth of a millisecond), and rounding that grows more slowly.
-fn sum_of(values: impl Iterator<Item = f32>) -> f32 {
-    let mut lanes = [0.0f32; 8];
-    for (i, v) in values.enumerate() {
-        lanes[i % 8] += v;
+/// A minibatch, its draws and the labelled set's size, as [`Fused::loss_and_gradient`] takes them.
+struct Batch<'a> {
+    x: &'a [f32],
+    y: &'a [f32],
+    rows: usize,
+    sites: &'a [Option<Site>],
+    n_total: usize,
+}
+
+/// [`Fused::loss_and_gradient`] for `cpu::with_avx2`.
+struct LossAndGradient<'a> {
+    fused: &'a mut Fused,
+    batch: Batch<'a>,
+}
+
+impl Kernel for LossAndGradient<'_> {
+    type Output = f32;
+    #[inline(always)]
+    fn run(self) -> f32 {
+        self.fused.loss_and_gradient_inline(self.batch)
     }
-    let [a, b, c, d, e, f, g, h] = lanes;
+}
+
+/// [`Fused::step`]'s arguments, for `cpu::with_avx2`.
+struct Step<'a> {
+    fused: &'a mut Fused,
+    adam: &'a mut Adam,
+    lr: f32,
+    clip_norm: Option<f32>,
+}
+
+impl Kernel for Step<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        self.fused.step_inline(self.adam, self.lr, self.clip_norm)
+    }
+}
+
+/// The sum of `v[i]^2`, element `i` into the `i % 8`-th of eight partial sums, which are added
+/// pairwise at the end: eight chains of additions where one chain would wait on each add in turn,
+/// and rounding that grows more slowly. Whole chunks of eight run in SIMD registers (an iterator
+/// with `i % 8` kept the lanes in memory: a fifth of a millisecond for the Fetch net's 65,536
+/// weights).
+#[inline(always)]
+pub(crate) fn sum_of_squares(v: &[f32]) -> f32 {
+    let chunks = v.chunks_exact(8);
+    let rest = chunks.remainder();
+    let mut lanes = [0.0f32; 8];
+    for chunk in chunks {
+        for (lane, x) in lanes.iter_mut().zip(chunk) {
+            *lane += x * x;
+        }
+    }
+    for (lane, x) in lanes.iter_mut().zip(rest) {
+        *lane += x * x;
+    }
+    pairwise(lanes)
+}
+
+/// The sum of `(a[i] b[i]) c[i]` in the lanes of [`sum_of_squares`].
+#[inline(always)]
+pub(crate) fn sum_of_products(a: &[f32], b: &[f32], c: &[f32]) -> f32 {
+    assert!(a.len() == b.len() && b.len() == c.len(), "three slices of one length");
+    let (a8, b8, c8) = (a.chunks_exact(8), b.chunks_exact(8), c.chunks_exact(8));
+    let rest = a8.remainder().iter().zip(b8.remainder()).zip(c8.remainder());
+    let mut lanes = [0.0f32; 8];
+    for ((a, b), c) in a8.zip(b8).zip(c8) {
+        for (((lane, x), y), z) in lanes.iter_mut().zip(a).zip(b).zip(c) {
+            *lane += x * y * z;
+        }
+    }
+    for (lane, ((x, y), z)) in lanes.iter_mut().zip(rest) {
+        *lane += x * y * z;
+    }
+    pairwise(lanes)
+}
+
+#[inline(always)]
+fn pairwise([a, b, c, d, e, f, g, h]: [f32; 8]) -> f32 {
     ((a + b) + (c + d)) + ((e + f) + (g + h))
 }
 

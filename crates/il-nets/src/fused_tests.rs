@@ -19,7 +19,7 @@ fn fetch_like() -> NetConfig {
 }
 
 /// The learners the update applies to, each with a name.
-fn cases() -> Vec<(&'static str, NetConfig)> {
+pub(crate) fn cases() -> Vec<(&'static str, NetConfig)> {
     let mut unbounded = fetch_like();
     unbounded.head = HeadConfig::Gaussian {
         max_action: vec![1.0, 0.5, 2.0],
@@ -65,7 +65,7 @@ fn batch(learner: &NetLearner, rows: usize, rng: &mut SeededRng) -> (Vec<f32>, V
 }
 
 /// `got` within `rel` of `want`'s largest magnitude (and a floor of 1e-7), element by element.
-fn assert_close(got: &[f32], want: &[f32], rel: f32, what: &str) {
+pub(crate) fn assert_close(got: &[f32], want: &[f32], rel: f32, what: &str) {
     assert_eq!(got.len(), want.len(), "{what}: lengths");
     let scale = want.iter().fold(0.0f32, |m, v| m.max(v.abs())).max(1e-7);
     for (i, (g, w)) in got.iter().zip(want).enumerate() {
@@ -151,7 +151,7 @@ fn one_minibatchs_loss_and_every_gradient_are_the_graphs() {
 }
 
 /// `count` labelled states of `learner`'s shapes, drawn from `seed`.
-fn labelled(learner: &NetLearner, count: usize, seed: u64) -> LabelledSet {
+pub(crate) fn labelled(learner: &NetLearner, count: usize, seed: u64) -> LabelledSet {
     let mut rng = SeededRng::seed_from_u64(seed);
     let (x, y) = batch(learner, count, &mut rng);
     let (d, dims) = (learner.params().obs_len(), learner.params().out_dim());
@@ -242,4 +242,59 @@ fn the_same_seed_gives_the_same_update_bit_for_bit() {
         (weights(&learner), stats.loss)
     };
     assert_eq!(run(), run());
+}
+
+#[test]
+fn the_lane_sums_add_element_i_into_lane_i_mod_8() {
+    // The order the committed runs' bits were computed in.
+    let reference = |values: &mut dyn Iterator<Item = f32>| {
+        let mut lanes = [0.0f32; 8];
+        for (i, v) in values.enumerate() {
+            lanes[i % 8] += v;
+        }
+        let [a, b, c, d, e, f, g, h] = lanes;
+        ((a + b) + (c + d)) + ((e + f) + (g + h))
+    };
+    let mut rng = SeededRng::seed_from_u64(3);
+    for len in [0, 1, 7, 8, 9, 65_541] {
+        let v: Vec<f32> = (0..3 * len).map(|_| rng.random::<f32>() * 2.0 - 1.0).collect();
+        let (a, rest) = v.split_at(len);
+        let (b, c) = rest.split_at(len);
+        let squares = reference(&mut a.iter().map(|x| x * x));
+        assert_eq!(
+            fused::sum_of_squares(a).to_bits(),
+            squares.to_bits(),
+            "squares of {len}"
+        );
+        let products = reference(&mut a.iter().zip(b).zip(c).map(|((x, y), z)| x * y * z));
+        assert_eq!(
+            fused::sum_of_products(a, b, c).to_bits(),
+            products.to_bits(),
+            "products of {len}"
+        );
+    }
+}
+
+#[test]
+fn avx2_and_baseline_give_the_same_bits() {
+    // Training (plain buffers and burn's graph) and a committee, each run with the loops in AVX2
+    // registers and as built. On a CPU without AVX2 both are the baseline build.
+    for (name, config) in cases() {
+        for plain in [true, false] {
+            let run = || {
+                let mut learner = NetLearner::new(config.clone(), 4).unwrap();
+                let data = labelled(&learner, 45, 8);
+                let stats = learner
+                    .train_with(&data, &mut SeededRng::seed_from_u64(1), plain)
+                    .unwrap();
+                let states: Vec<Observation> = (0..3).map(|i| Observation::vector(vec![0.2 * i as f32; 6])).collect();
+                let refs: Vec<&Observation> = states.iter().collect();
+                let committee = learner
+                    .predict_committee(&refs, &mut SeededRng::seed_from_u64(2))
+                    .unwrap();
+                (weights(&learner), stats.loss.map(f64::to_bits), committee)
+            };
+            assert!(run() == crate::cpu::baseline(run), "{name}, plain buffers {plain}");
+        }
+    }
 }

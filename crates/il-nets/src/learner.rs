@@ -295,7 +295,7 @@ impl NetLearner {
         rng: &mut SeededRng,
         plain_buffers: bool,
     ) -> Result<UpdateStats, NetsError> {
-        let _flush = crate::denormals::FlushDenormals::new();
+        let _flush = crate::cpu::FlushDenormals::new();
         if data.is_empty() {
             return Err(NetsError::EmptyData);
         }
@@ -389,7 +389,7 @@ impl NetLearner {
     /// Deterministic predictions (dropout off) for `states`: class probabilities or action means
     /// (and log-variances).
     pub fn predict(&self, states: &[&Observation]) -> Result<Predictions, NetsError> {
-        let _flush = crate::denormals::FlushDenormals::new();
+        let _flush = crate::cpu::FlushDenormals::new();
         let s = states.len();
         let x = tensor2(self.gather_refs(states)?, s, self.params.obs_len(), &self.valid_device);
         let out = self.valid.forward_dense(
@@ -417,7 +417,7 @@ impl NetLearner {
         passes: usize,
         rng: &mut SeededRng,
     ) -> Result<(Vec<f32>, Option<Vec<f32>>), NetsError> {
-        let _flush = crate::denormals::FlushDenormals::new();
+        let _flush = crate::cpu::FlushDenormals::new();
         if states.is_empty() {
             return Err(NetsError::NoStates);
         }

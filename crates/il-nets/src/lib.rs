@@ -15,7 +15,7 @@ mod bound_tests;
 #[cfg(test)]
 mod concrete_tests;
 mod config;
-mod denormals;
+mod cpu;
 mod error;
 mod export;
 mod fused;

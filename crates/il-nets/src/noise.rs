@@ -6,6 +6,7 @@ use il_core::SeededRng;
 use rand::RngExt;
 
 use crate::config::DropoutConfig;
+use crate::cpu::Kernel;
 use crate::learner::{NetLearner, tensor2};
 use crate::net::{Noise, Site};
 
@@ -43,11 +44,7 @@ impl NetLearner {
                 }
             }
             DropoutConfig::Concrete { temperature, eps, .. } => {
-                let mut draws = |count: usize| -> Vec<f32> {
-                    let mut z: Vec<f32> = (0..count).map(|_| rng.random::<f32>()).collect();
-                    logistic_in_place(&mut z, eps);
-                    z
-                };
+                let mut draws = |count: usize| concrete_draws(rng, count, eps);
                 let sites = if train {
                     dense
                         .iter()
@@ -96,14 +93,36 @@ pub(crate) struct ConcreteRate {
 
 /// `log(u + eps) - log(1 - u + eps)` of a uniform `u` in [0, 1): a logistic draw, as the
 /// original's (`-inf`, and harmless, for `u = 0` without `eps`).
+#[inline(always)]
 pub(crate) fn logistic(u: f32, eps: f32) -> f32 {
     ln_positive((u + eps) / (1.0 - u + eps))
 }
 
+/// `count` logistic draws ([`logistic`]) of uniforms from `rng`.
+pub(crate) fn concrete_draws(rng: &mut SeededRng, count: usize, eps: f32) -> Vec<f32> {
+    let mut z: Vec<f32> = (0..count).map(|_| rng.random::<f32>()).collect();
+    logistic_in_place(&mut z, eps);
+    z
+}
+
 /// [`logistic`] of every value of `u`, in place.
 pub(crate) fn logistic_in_place(u: &mut [f32], eps: f32) {
-    for v in u {
-        *v = logistic(*v, eps);
+    crate::cpu::with_avx2(Logistic { u, eps })
+}
+
+/// [`logistic_in_place`]'s arguments, for `cpu::with_avx2`.
+struct Logistic<'a> {
+    u: &'a mut [f32],
+    eps: f32,
+}
+
+impl Kernel for Logistic<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        for v in self.u {
+            *v = logistic(*v, self.eps);
+        }
     }
 }
 
@@ -201,15 +220,14 @@ impl ConcreteRate {
     }
 
     /// The relaxed mask `m(z)`.
+    #[inline(always)]
     pub(crate) fn mask(&self, z: f32) -> f32 {
         Self::keep_and_drop(self.d(z)).0 * self.scale
     }
 
     /// [`mask`](Self::mask) of every draw of `z`, in place.
     pub(crate) fn masks_in_place(&self, z: &mut [f32]) {
-        for v in z {
-            *v = self.mask(*v);
-        }
+        crate::cpu::with_avx2(Masks { rate: self, z })
     }
 
     /// The mask and its derivative in the logit, `dm/da = m (p - sigmoid(d) b' / t)` (the
@@ -222,9 +240,27 @@ impl ConcreteRate {
     }
 
     /// [`mask_and_slope`](Self::mask_and_slope) of every draw of `z`, into `masks` and `slopes`.
+    /// Inlined into the training step (`fused.rs`), which runs in AVX2 registers.
+    #[inline(always)]
     pub(crate) fn masks_and_slopes(&self, z: &[f32], masks: &mut [f32], slopes: &mut [f32]) {
         for ((m, s), &z) in masks.iter_mut().zip(slopes.iter_mut()).zip(z) {
             (*m, *s) = self.mask_and_slope(z);
+        }
+    }
+}
+
+/// [`ConcreteRate::masks_in_place`]'s arguments, for `cpu::with_avx2`.
+struct Masks<'a> {
+    rate: &'a ConcreteRate,
+    z: &'a mut [f32],
+}
+
+impl Kernel for Masks<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        for v in self.z {
+            *v = self.rate.mask(*v);
         }
     }
 }

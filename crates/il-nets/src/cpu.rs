@@ -1,5 +1,6 @@
-//! The CPU's floating-point state while a net computes: flush-to-zero, as TensorFlow does on CPU
-//! (the original code's framework), and clean AVX registers after faer's matrix kernels.
+//! The CPU's floating-point state and features while a net computes: flush-to-zero, as
+//! TensorFlow does on CPU (the original code's framework), clean AVX registers after faer's
+//! matrix kernels, and the hot loops compiled for AVX2 where the CPU has it.
 //!
 //! Adam's first moment of a parameter whose gradient is exactly zero (a bias behind a dead ReLU)
 //! decays by 0.9 per step and becomes subnormal after about 800 steps; x86 arithmetic on subnormal
@@ -8,6 +9,8 @@
 //! The guard sets the SSE control register's flush-to-zero and denormals-are-zero bits for the
 //! current thread and restores the previous value when dropped. Results stay deterministic: the
 //! same inputs give the same outputs, now with subnormals read and written as zero.
+//!
+//! This is the workspace's one module with `unsafe` code.
 #![allow(unsafe_code)]
 
 /// Flush-to-zero and denormals-are-zero on this thread until dropped, from clean AVX registers
@@ -71,6 +74,64 @@ pub(crate) fn clear_upper_avx() {
 #[target_feature(enable = "avx")]
 unsafe fn zero_upper() {
     std::arch::x86_64::_mm256_zeroupper();
+}
+
+/// A computation for [`with_avx2`]. Only code inlined into the AVX2 copy gets the wider
+/// registers, so `run` is `#[inline(always)]`, as is every loop it calls; a closure (or a function
+/// passed as one, through its `FnOnce` shim) would be compiled apart, for baseline x86_64, and
+/// merely called.
+pub(crate) trait Kernel {
+    type Output;
+    fn run(self) -> Self::Output;
+}
+
+/// `kernel.run()`, compiled for AVX2 where the CPU has it (x86_64), else as the crate is built.
+///
+/// The crate is built for baseline x86_64, whose SIMD registers hold four floats; in the AVX2
+/// copy, loops over a layer's values run eight at a time. The results are the same bits either
+/// way: each float operation is the same IEEE operation at either width, the compiler reorders no
+/// float arithmetic and fuses no multiply-add (FMA is not enabled), and this crate's sums keep
+/// their lanes explicitly (`fused::sum_of_squares`). `avx2_and_baseline_give_the_same_bits`
+/// (`fused_tests.rs`) checks it.
+pub(crate) fn with_avx2<K: Kernel>(kernel: K) -> K::Output {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && !baseline_only() {
+        // SAFETY: the CPU has AVX2 (checked above), the one feature `avx2` is compiled for.
+        return unsafe { avx2(kernel) };
+    }
+    kernel.run()
+}
+
+/// `kernel.run()`, compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn avx2<K: Kernel>(kernel: K) -> K::Output {
+    kernel.run()
+}
+
+#[cfg(test)]
+thread_local! {
+    static BASELINE_ONLY: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+#[cfg(test)]
+fn baseline_only() -> bool {
+    BASELINE_ONLY.with(|b| b.get())
+}
+
+#[cfg(not(test))]
+fn baseline_only() -> bool {
+    false
+}
+
+/// Runs `f` on this thread with every [`with_avx2`] inside it as the crate is built (for the
+/// tests that compare the two).
+#[cfg(test)]
+pub(crate) fn baseline<R>(f: impl FnOnce() -> R) -> R {
+    BASELINE_ONLY.with(|b| b.set(true));
+    let out = f();
+    BASELINE_ONLY.with(|b| b.set(false));
+    out
 }
 
 #[cfg(test)]
