@@ -96,13 +96,13 @@ pub(crate) struct Fused {
 }
 
 /// `dst = lhs rhs` (`Accum::Replace`) or `dst += lhs rhs` (`Accum::Add`), row-major `dst`, one thread.
-pub(crate) fn product(dst: &mut [f32], accum: Accum, lhs: MatRef<'_, f32>, rhs: MatRef<'_, f32>) {
+fn product(dst: &mut [f32], accum: Accum, lhs: MatRef<'_, f32>, rhs: MatRef<'_, f32>) {
     let dst = MatMut::from_row_major_slice_mut(dst, lhs.nrows(), rhs.ncols());
     matmul(dst, accum, lhs, rhs, 1.0, Par::Seq);
     crate::cpu::clear_upper_avx();
 }
 
-pub(crate) fn view(values: &[f32], rows: usize, cols: usize) -> MatRef<'_, f32> {
+fn view(values: &[f32], rows: usize, cols: usize) -> MatRef<'_, f32> {
     MatRef::from_row_major_slice(values, rows, cols)
 }
 

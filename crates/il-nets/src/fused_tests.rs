@@ -19,7 +19,7 @@ fn fetch_like() -> NetConfig {
 }
 
 /// The learners the update applies to, each with a name.
-pub(crate) fn cases() -> Vec<(&'static str, NetConfig)> {
+fn cases() -> Vec<(&'static str, NetConfig)> {
     let mut unbounded = fetch_like();
     unbounded.head = HeadConfig::Gaussian {
         max_action: vec![1.0, 0.5, 2.0],
@@ -65,7 +65,7 @@ fn batch(learner: &NetLearner, rows: usize, rng: &mut SeededRng) -> (Vec<f32>, V
 }
 
 /// `got` within `rel` of `want`'s largest magnitude (and a floor of 1e-7), element by element.
-pub(crate) fn assert_close(got: &[f32], want: &[f32], rel: f32, what: &str) {
+fn assert_close(got: &[f32], want: &[f32], rel: f32, what: &str) {
     assert_eq!(got.len(), want.len(), "{what}: lengths");
     let scale = want.iter().fold(0.0f32, |m, v| m.max(v.abs())).max(1e-7);
     for (i, (g, w)) in got.iter().zip(want).enumerate() {
@@ -151,7 +151,7 @@ fn one_minibatchs_loss_and_every_gradient_are_the_graphs() {
 }
 
 /// `count` labelled states of `learner`'s shapes, drawn from `seed`.
-pub(crate) fn labelled(learner: &NetLearner, count: usize, seed: u64) -> LabelledSet {
+fn labelled(learner: &NetLearner, count: usize, seed: u64) -> LabelledSet {
     let mut rng = SeededRng::seed_from_u64(seed);
     let (x, y) = batch(learner, count, &mut rng);
     let (d, dims) = (learner.params().obs_len(), learner.params().out_dim());
