@@ -533,8 +533,11 @@ for line in sys.stdin:
         assert_eq!(ask(&mut expert, vec![1.0]).unwrap(), Action::Discrete(1));
         assert_eq!(ask(&mut expert, vec![2.0]).unwrap(), Action::Discrete(1));
         let err = ask(&mut expert, vec![3.0]).unwrap_err().to_string();
+        // The program exits after its second answer: the third request meets either its exit
+        // (if the write got into the pipe first) or a closed pipe, as the load of the machine has it.
         assert!(
-            err.contains("exited without answering") && err.contains("stderr: "),
+            (err.contains("exited without answering") || err.contains("stopped reading its stdin"))
+                && err.contains("stderr: "),
             "{err}"
         );
         assert!(err.len() < 3_000, "the error quotes {} bytes", err.len());
