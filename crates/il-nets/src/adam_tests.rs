@@ -84,9 +84,9 @@ fn train_both(config: NetConfig, steps: usize) -> (ModuleOptimizer, Adam) {
     for step in 0..steps {
         let rows = 5 + step;
         let (x, y) = batch(&learner, rows, &mut rng);
-        let noise = learner.sample_noise(rows, &mut rng, &learner.device, true);
+        let noise = learner.sample_noise(rows, &mut rng, true);
         let grads = |net: &Net| {
-            let loss = learner.loss(net, x.clone(), y.clone(), &noise, 200);
+            let loss = learner.loss(net, x.clone(), y.clone(), noise.clone(), 200);
             GradientsParams::from_grads(loss.backward(), net)
         };
         let (grads_a, grads_b) = (grads(&a), grads(&b));
@@ -178,7 +178,7 @@ fn clipping_at_1e_3_scales_these_gradients() {
     // So that `clipped_mse` above checks the scaled path and not only the factor 1.
     let learner = NetLearner::new(clipped_mse(Backend::default()), 11).unwrap();
     let (x, y) = batch(&learner, 5, &mut SeededRng::seed_from_u64(3));
-    let loss = learner.loss(&learner.model, x, y, &Noise::default(), 200);
+    let loss = learner.loss(&learner.model, x, y, Noise::default(), 200);
     let mut grads = GradientsParams::from_grads(loss.backward(), &learner.model);
     let head = learner.model.head.weight.id;
     let scale = clip_scale(&grads.remove::<2>(head).unwrap(), 1e-3);

@@ -29,7 +29,7 @@ fn exact_labels(n: usize, seed: u64) -> LabelledSet {
 /// The raw (unbounded) log-variance output of the deterministic net at `states`, `[state][dim]`.
 fn raw_log_vars(learner: &NetLearner, states: &[f32]) -> Vec<Vec<f32>> {
     let x = tensor2(states.to_vec(), states.len(), 1, &learner.valid_device);
-    let out = learner.valid_net().forward_dense(x, &Noise::default(), None);
+    let out = learner.valid_net().forward_dense(x, Noise::default(), None);
     let flat = out.log_var.unwrap().into_data().try_to_vec::<f32>().unwrap();
     flat.chunks(2).map(<[f32]>::to_vec).collect()
 }

@@ -123,7 +123,7 @@ fn training_gives_the_sigmoid_graphs_outputs_and_gradients() {
     // slopes; every output and every rate's and weight's gradient must be those of the graph.
     let learner = concrete_with_three_rates(0.5);
     let rows = 16;
-    let noise = learner.sample_noise(rows, &mut SeededRng::seed_from_u64(9), &learner.device, true);
+    let noise = learner.sample_noise(rows, &mut SeededRng::seed_from_u64(9), true);
     let inputs: Vec<f32> = (0..rows * 2).map(|i| 0.1 + (i % 7) as f32 * 0.3).collect();
     let x = Tensor::<2>::from_data(TensorData::new(inputs, [rows, 2]), &learner.device);
     let weights = |k: usize| {
@@ -131,7 +131,7 @@ fn training_gives_the_sigmoid_graphs_outputs_and_gradients() {
         Tensor::<2>::from_data(TensorData::new(w, [rows, 3]), &learner.device)
     };
     let net = &learner.model;
-    let fused = net.forward_dense(x.clone(), &noise, None);
+    let fused = net.forward_dense(x.clone(), noise.clone(), None);
     let (fused_out, fused_log_var) = (fused.out, fused.log_var.unwrap());
     let (graph_out, graph_log_var) = sigmoid_graph(net, x, &noise);
     let objective = |out: Tensor<2>, log_var: Tensor<2>| (out * weights(1)).sum() + (log_var * weights(2)).sum();
@@ -171,12 +171,11 @@ fn predictions_draw_the_relaxed_masks_training_would_from_the_same_uniforms() {
     let rows = 64;
     let inputs: Vec<f32> = (0..rows * 2).map(|i| (i % 7) as f32 * 0.2).collect();
     let x = Tensor::<2>::from_data(TensorData::new(inputs, [rows, 2]), &learner.valid_device);
-    let device = learner.valid_device.clone();
-    let training = learner.sample_noise(rows, &mut SeededRng::seed_from_u64(5), &device, true);
-    let predicting = learner.sample_noise(rows, &mut SeededRng::seed_from_u64(5), &device, false);
+    let training = learner.sample_noise(rows, &mut SeededRng::seed_from_u64(5), true);
+    let predicting = learner.sample_noise(rows, &mut SeededRng::seed_from_u64(5), false);
     let net = learner.valid_net();
     let outputs = |noise: &Noise| {
-        let out = net.forward_dense(x.clone(), noise, None);
+        let out = net.forward_dense(x.clone(), noise.clone(), None);
         let mut v = to_vec(out.out);
         v.extend(to_vec(out.log_var.unwrap()));
         v

@@ -1,4 +1,4 @@
-//! The training update of a dense concrete-dropout learner on plain buffers: the forward pass,
+//! The training update of a dense learner (an MLP on flex) on plain buffers: the forward pass,
 //! the loss and its gradient written out by hand, faer's matrix products and Adam in one pass, the
 //! same arithmetic as burn's graph (`Net::forward_dense`, `NetLearner::loss`) up to rounding.
 //!
@@ -16,114 +16,74 @@ use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 
 use crate::adam::{Adam, ParamLike};
-use crate::config::{Backend, DropoutConfig, HeadConfig, NetParams, TrunkConfig};
 use crate::cpu::Kernel;
-use crate::learner::to_vec;
+pub(crate) use crate::fused_loss::{Head, Loss, loss_settings};
 use crate::net::{Net, Site};
 use crate::noise::ConcreteRate;
 
-/// The loss settings, as `NetLearner::loss` reads them, of the learners that train with this
-/// update: an MLP with concrete dropout and a Gaussian head (the Fetch learners) on the flex
-/// backend. `None` for every other learner, which trains through burn's graph.
-pub(crate) fn loss_settings(params: &NetParams) -> Option<Loss> {
-    let config = params.config();
-    let (
-        DropoutConfig::Concrete {
-            length_scale,
-            temperature,
-            ..
-        },
-        HeadConfig::Gaussian { max_action, .. },
-        TrunkConfig::Mlp { .. },
-    ) = (&config.dropout, &config.head, &config.trunk)
-    else {
-        return None;
-    };
-    // A checked config names only a backend this build has.
-    (config.backend == Backend::Flex).then(|| Loss {
-        max_action: max_action.clone(),
-        log_var: params.heteroscedastic().then(|| params.log_var_min()),
-        l2: config.training.l2,
-        length_scale: *length_scale,
-        temperature: *temperature,
-    })
-}
-
 /// One dense layer's parameters and the buffers of a step through it.
-struct Layer {
+pub(crate) struct Layer {
     /// Input and output widths.
-    k: usize,
-    n: usize,
-    /// `[k, n]` row-major, `[n]`, the rate's logit; their parameter ids.
-    w: Vec<f32>,
+    pub k: usize,
+    pub n: usize,
+    /// `[k, n]` row-major, `[n]`, the concrete-dropout rate's logit if the layer has one; the
+    /// parameter ids of the weights, the bias and the logit.
+    pub w: Vec<f32>,
     b: Vec<f32>,
-    a: f32,
-    ids: [u64; 3],
-    /// The step's input `[rows, k]`, its masks and their slopes in `a`, the masked input, the
-    /// output `[rows, n]` (before the activation).
+    pub a: Option<f32>,
+    ids: [u64; 2],
+    a_id: Option<u64>,
+    /// The step's input `[rows, k]`, its masks (empty: no dropout) and their slopes in `a`, the
+    /// masked input, the output `[rows, n]` (before the activation).
     input: Vec<f32>,
     mask: Vec<f32>,
     slope: Vec<f32>,
     masked: Vec<f32>,
-    out: Vec<f32>,
+    pub out: Vec<f32>,
     /// Gradients: of the output, the weights, the bias, the logit; of the masked input.
-    d_out: Vec<f32>,
-    d_w: Vec<f32>,
+    pub d_out: Vec<f32>,
+    pub d_w: Vec<f32>,
     d_b: Vec<f32>,
-    d_a: f32,
+    pub d_a: f32,
     d_masked: Vec<f32>,
 }
 
-/// The loss's settings, as `NetLearner::loss` reads them.
-pub(crate) struct Loss {
-    /// `[dims]` action bounds of `max * tanh(out)`.
-    pub max_action: Vec<f32>,
-    /// Heteroscedastic: the log-variance's least value, if bounded (`Some(None)`: unbounded).
-    pub log_var: Option<Option<f32>>,
-    pub l2: f32,
-    pub length_scale: f32,
-    pub temperature: f32,
-}
-
-/// A dense concrete-dropout net's parameters as plain buffers, for the steps of one update.
+/// A dense net's parameters as plain buffers, for the steps of one update.
 pub(crate) struct Fused {
     /// In site order: the trunk, the head, the log-variance head.
-    layers: Vec<Layer>,
-    trunk: usize,
-    loss: Loss,
+    pub(crate) layers: Vec<Layer>,
+    pub(crate) trunk: usize,
+    pub(crate) loss: Loss,
     /// The module path and shape of each parameter id, as Adam names its state.
     paths: BTreeMap<u64, (Vec<String>, Vec<usize>)>,
 }
 
 /// `dst = lhs rhs` (`Accum::Replace`) or `dst += lhs rhs` (`Accum::Add`), row-major `dst`, one thread.
-fn product(dst: &mut [f32], accum: Accum, lhs: MatRef<'_, f32>, rhs: MatRef<'_, f32>) {
+pub(crate) fn product(dst: &mut [f32], accum: Accum, lhs: MatRef<'_, f32>, rhs: MatRef<'_, f32>) {
     let dst = MatMut::from_row_major_slice_mut(dst, lhs.nrows(), rhs.ncols());
     matmul(dst, accum, lhs, rhs, 1.0, Par::Seq);
     crate::cpu::clear_upper_avx();
 }
 
-fn view(values: &[f32], rows: usize, cols: usize) -> MatRef<'_, f32> {
+pub(crate) fn view(values: &[f32], rows: usize, cols: usize) -> MatRef<'_, f32> {
     MatRef::from_row_major_slice(values, rows, cols)
 }
 
 impl Fused {
-    /// The parameters of `net`'s dense layers (which must all have a rate).
+    /// The parameters of `net`'s dense layers.
     pub(crate) fn from_net(net: &Net, loss: Loss) -> Self {
         let layers = net
             .dense()
             .map(|d| {
-                let [k, n] = d.weight.val().dims();
-                let p_logit = d
-                    .p_logit
-                    .as_ref()
-                    .expect("concrete dropout gives every dense layer a rate");
+                let ([k, n], w, b) = d.plain_weights();
                 Layer {
                     k,
                     n,
-                    w: to_vec(d.weight.val()),
-                    b: to_vec(d.bias.val()),
-                    a: to_vec(p_logit.val())[0],
-                    ids: [d.weight.id.val(), d.bias.id.val(), p_logit.id.val()],
+                    w,
+                    b,
+                    a: d.rate_logit(),
+                    ids: [d.weight.id.val(), d.bias.id.val()],
+                    a_id: d.p_logit.as_ref().map(|p| p.id.val()),
                     input: Vec::new(),
                     mask: Vec::new(),
                     slope: Vec::new(),
@@ -147,8 +107,9 @@ impl Fused {
         }
     }
 
-    /// The loss of one minibatch `x` `[rows, obs]`, `y` `[rows, dims]` with the logistic draws
-    /// of `sites` (one per dense layer), and the gradient of every parameter in the layers'
+    /// The loss of one minibatch `x` `[rows, obs]`, `y` `[rows, dims]` with the dropout `sites`
+    /// (concrete dropout's logistic draws at every dense layer, MC dropout's masks after the first
+    /// layer, or none), and the gradient of every parameter in the layers'
     /// buffers. `n_total` is the labelled set's size (the regulariser's N).
     pub(crate) fn loss_and_gradient(
         &mut self,
@@ -177,7 +138,7 @@ impl Fused {
             sites,
             n_total,
         } = batch;
-        let t = self.loss.temperature;
+        let t = self.loss.temperature();
         let trunk = self.trunk;
         // Forward.
         for i in 0..self.layers.len() {
@@ -192,16 +153,27 @@ impl Fused {
                 let source = &before[i.min(trunk) - 1].out;
                 layer.input.extend(source.iter().map(|&v| v.max(0.0)));
             }
-            let Some(Site::Concrete { z, eps, .. }) = &sites[i] else {
-                unreachable!("a training pass of concrete dropout has logistic draws at every layer")
-            };
-            let rate = ConcreteRate::from_logit(layer.a, t, *eps);
-            layer.mask.resize(z.len(), 0.0);
-            layer.slope.resize(z.len(), 0.0);
-            rate.masks_and_slopes(z, &mut layer.mask, &mut layer.slope);
+            match sites.get(i).and_then(Option::as_ref) {
+                Some(Site::Concrete { z, eps, .. }) => {
+                    let a = layer.a.expect("a concrete site is on a layer with a rate");
+                    let rate = ConcreteRate::from_logit(a, t, *eps);
+                    layer.mask.resize(z.len(), 0.0);
+                    layer.slope.resize(z.len(), 0.0);
+                    rate.masks_and_slopes(z, &mut layer.mask, &mut layer.slope);
+                }
+                Some(Site::Mask { values, .. }) => {
+                    layer.mask.clear();
+                    layer.mask.extend_from_slice(values);
+                }
+                None => layer.mask.clear(),
+            }
             layer.masked.clear();
-            let masked = layer.input.iter().zip(&layer.mask).map(|(v, m)| v * m);
-            layer.masked.extend(masked);
+            if layer.mask.is_empty() {
+                layer.masked.extend_from_slice(&layer.input);
+            } else {
+                let masked = layer.input.iter().zip(&layer.mask).map(|(v, m)| v * m);
+                layer.masked.extend(masked);
+            }
             layer.out.resize(rows * layer.n, 0.0);
             let (masked, w) = (view(&layer.masked, rows, layer.k), view(&layer.w, layer.k, layer.n));
             product(&mut layer.out, Accum::Replace, masked, w);
@@ -215,87 +187,6 @@ impl Fused {
         let value = self.head_loss(y, rows) + self.regularise(n_total);
         self.backward(rows);
         value
-    }
-
-    /// The data term and the gradient of the heads' outputs.
-    #[inline(always)]
-    fn head_loss(&mut self, y: &[f32], rows: usize) -> f32 {
-        let dims = self.loss.max_action.len();
-        let r = rows as f32;
-        let (head, rest) = self.layers.split_at_mut(self.trunk + 1);
-        let head = &mut head[self.trunk];
-        head.d_out.resize(rows * dims, 0.0);
-        let mut total = 0.0f32;
-        match (self.loss.log_var, rest.first_mut()) {
-            (Some(bound), Some(lv_layer)) => {
-                lv_layer.d_out.resize(rows * dims, 0.0);
-                for j in 0..rows * dims {
-                    let max = self.loss.max_action[j % dims];
-                    let th = head.out[j].tanh();
-                    let err = y[j] - max * th;
-                    let raw = lv_layer.out[j];
-                    let (lv, d_raw) = match bound {
-                        Some(m) => {
-                            let u = raw - m;
-                            let s = (u * u + 1.0).sqrt();
-                            (s + (m - 1.0), u / s)
-                        }
-                        None => (raw, 1.0),
-                    };
-                    let e = (-lv).exp();
-                    let err2 = err * err;
-                    total += err2 * e + lv;
-                    head.d_out[j] = (-2.0 * err * e / r) * max * (1.0 - th * th);
-                    lv_layer.d_out[j] = ((1.0 - err2 * e) / r) * d_raw;
-                }
-                total / r
-            }
-            _ => {
-                let count = r * dims as f32;
-                for j in 0..rows * dims {
-                    let max = self.loss.max_action[j % dims];
-                    let th = head.out[j].tanh();
-                    let err = y[j] - max * th;
-                    total += err * err;
-                    head.d_out[j] = (-2.0 * err / count) * max * (1.0 - th * th);
-                }
-                total / count
-            }
-        }
-    }
-
-    /// The concrete regulariser (once per action dimension with the heteroscedastic loss, as the
-    /// original) and L2; their gradients start the parameters' gradients.
-    #[inline(always)]
-    fn regularise(&mut self, n_total: usize) -> f32 {
-        let n = n_total as f32;
-        let copies = if self.loss.log_var.is_some() {
-            self.loss.max_action.len() as f32
-        } else {
-            1.0
-        };
-        let w_reg = self.loss.length_scale * self.loss.length_scale / n;
-        let d_reg = 2.0 / n;
-        let l2 = self.loss.l2;
-        let mut total = 0.0f32;
-        for layer in &mut self.layers {
-            let a = layer.a;
-            let p = 1.0 / (1.0 + (-a).exp());
-            let q = 1.0 / (1.0 + a.exp());
-            let squares = sum_of_squares(&layer.w);
-            let k = layer.k as f32;
-            total += copies * (w_reg * squares / q + d_reg * k * (p * p.ln() + q * q.ln()));
-            if l2 > 0.0 {
-                total += l2 / 2.0 * squares;
-            }
-            // d/da (1 / q) = p / q; d/da (p ln p + q ln q) = p q (ln p - ln q) = p q a.
-            layer.d_a = copies * (w_reg * squares * p / q + d_reg * k * p * q * a);
-            let c = copies * 2.0 * w_reg / q + l2;
-            for (g, w) in layer.d_w.iter_mut().zip(&layer.w) {
-                *g = c * w;
-            }
-        }
-        total
     }
 
     /// The gradients from the heads' output gradients back to the first layer, added to those of
@@ -312,8 +203,14 @@ impl Fused {
                 layer.d_out.clear();
                 layer.d_out.resize(rows * layer.n, 0.0);
                 for next in consumers {
-                    for ((g, dm), m) in layer.d_out.iter_mut().zip(&next.d_masked).zip(&next.mask) {
-                        *g += dm * m;
+                    if next.mask.is_empty() {
+                        for (g, dm) in layer.d_out.iter_mut().zip(&next.d_masked) {
+                            *g += dm;
+                        }
+                    } else {
+                        for ((g, dm), m) in layer.d_out.iter_mut().zip(&next.d_masked).zip(&next.mask) {
+                            *g += dm * m;
+                        }
                     }
                 }
                 for (g, o) in layer.d_out.iter_mut().zip(&layer.out) {
@@ -342,8 +239,10 @@ impl Fused {
                 view(&layer.d_out, rows, n),
                 view(&layer.w, k, n).transpose(),
             );
-            let d_a = sum_of_products(&layer.d_masked, &layer.input, &layer.slope);
-            layer.d_a += d_a;
+            if layer.a.is_some() {
+                let d_a = sum_of_products(&layer.d_masked, &layer.input, &layer.slope);
+                layer.d_a += d_a;
+            }
         }
     }
 
@@ -368,18 +267,19 @@ impl Fused {
             })
         };
         for layer in &mut self.layers {
-            let [w_id, b_id, a_id] = layer.ids;
+            let [w_id, b_id] = layer.ids;
             let d_a = [layer.d_a];
-            let mut a = [layer.a];
-            for (id, values, grad) in [
+            let mut a: Vec<f32> = layer.a.into_iter().collect();
+            let rate = layer.a_id.map(|id| (id, &mut a[..], &d_a[..]));
+            let params = [
                 (w_id, &mut layer.w[..], &layer.d_w[..]),
                 (b_id, &mut layer.b[..], &layer.d_b[..]),
-                (a_id, &mut a[..], &d_a[..]),
-            ] {
+            ];
+            for (id, values, grad) in params.into_iter().chain(rate) {
                 let (path, shape) = &self.paths[&id];
                 adam.update(id, path, shape, values, grad, scale(grad), lr);
             }
-            layer.a = a[0];
+            layer.a = a.first().copied();
             layer.d_b.iter_mut().for_each(|g| *g = 0.0);
         }
     }
@@ -391,17 +291,18 @@ impl Fused {
         self.by_id(|l| [l.d_w.clone(), l.d_b.clone(), vec![l.d_a]])
     }
 
-    /// `part` of each layer (its weight's, bias's and rate logit's), by parameter id.
+    /// `part` of each layer (its weight's, bias's and rate logit's, the last only where the
+    /// layer has a rate), by parameter id.
     fn by_id(&self, part: impl Fn(&Layer) -> [Vec<f32>; 3]) -> BTreeMap<u64, Vec<f32>> {
         self.layers
             .iter()
-            .flat_map(|l| l.ids.into_iter().zip(part(l)))
+            .flat_map(|l| l.ids.into_iter().chain(l.a_id).zip(part(l)))
             .collect()
     }
 
     /// `net` with this update's parameters.
     pub(crate) fn write_to(&self, net: Net) -> Net {
-        let values = self.by_id(|l| [l.w.clone(), l.b.clone(), vec![l.a]]);
+        let values = self.by_id(|l| [l.w.clone(), l.b.clone(), l.a.into_iter().collect()]);
         net.map(&mut Replace { values })
     }
 }

@@ -19,7 +19,7 @@ fn fetch_like() -> NetConfig {
 }
 
 /// The learners the update applies to, each with a name.
-fn cases() -> Vec<(&'static str, NetConfig)> {
+pub(crate) fn cases() -> Vec<(&'static str, NetConfig)> {
     let mut unbounded = fetch_like();
     unbounded.head = HeadConfig::Gaussian {
         max_action: vec![1.0, 0.5, 2.0],
@@ -41,19 +41,42 @@ fn cases() -> Vec<(&'static str, NetConfig)> {
         length_scale: 0.3,
         eps: crate::DEFAULT_CONCRETE_EPS,
     };
+    // LunarLander's learner, smaller: MC dropout, summed cross-entropy, L2, clipping.
+    let mut categorical = NetConfig::categorical(6, 3, vec![24, 20]);
+    categorical.training.l2 = 1e-2;
+    categorical.training.grad_clip_norm = Some(10.0);
+    let mut categorical_plain = NetConfig::categorical(6, 3, vec![24]);
+    categorical_plain.dropout = DropoutConfig::None;
+    // The Fetch references' MSE learner: MC dropout, L2, clipping.
+    let mut mse_mc = mse.clone();
+    mse_mc.dropout = DropoutConfig::Mc { rate: 0.2 };
     vec![
         ("fetch-like", fetch_like()),
         ("unbounded log-variance", unbounded),
         ("mse, l2, clipped", mse),
         ("rates near eps", tiny_rates),
+        ("categorical, mc dropout, l2, clipped", categorical),
+        ("categorical, one layer, no dropout", categorical_plain),
+        ("mse, mc dropout", mse_mc),
     ]
 }
 
-/// A minibatch: inputs in [-2, 2], actions in [-1, 1] of which a quarter are exactly -1 or 1, as
-/// the scripted experts label.
+fn discrete(learner: &NetLearner) -> bool {
+    matches!(learner.config().head, HeadConfig::Categorical { .. })
+}
+
+/// A minibatch: inputs in [-2, 2]; one-hot classes, or actions in [-1, 1] of which a quarter are
+/// exactly -1 or 1, as the scripted experts label.
 fn batch(learner: &NetLearner, rows: usize, rng: &mut SeededRng) -> (Vec<f32>, Vec<f32>) {
     let (inputs, dims) = (learner.params().obs_len(), learner.params().out_dim());
     let x = (0..rows * inputs).map(|_| rng.random_range(-2.0..2.0)).collect();
+    if discrete(learner) {
+        let mut y = vec![0.0; rows * dims];
+        for row in y.chunks_mut(dims) {
+            row[rng.random_range(0..dims)] = 1.0;
+        }
+        return (x, y);
+    }
     let y = (0..rows * dims)
         .map(|_| match rng.random_range(0..8) {
             0 => -1.0,
@@ -65,7 +88,7 @@ fn batch(learner: &NetLearner, rows: usize, rng: &mut SeededRng) -> (Vec<f32>, V
 }
 
 /// `got` within `rel` of `want`'s largest magnitude (and a floor of 1e-7), element by element.
-fn assert_close(got: &[f32], want: &[f32], rel: f32, what: &str) {
+pub(crate) fn assert_close(got: &[f32], want: &[f32], rel: f32, what: &str) {
     assert_eq!(got.len(), want.len(), "{what}: lengths");
     let scale = want.iter().fold(0.0f32, |m, v| m.max(v.abs())).max(1e-7);
     for (i, (g, w)) in got.iter().zip(want).enumerate() {
@@ -77,13 +100,15 @@ fn assert_close(got: &[f32], want: &[f32], rel: f32, what: &str) {
 }
 
 #[test]
-fn the_learners_it_applies_to_are_the_dense_concrete_gaussian_ones() {
+fn the_learners_it_applies_to_are_the_mlps_on_flex() {
     let applies = |config: NetConfig| fused::loss_settings(&config.check().unwrap()).is_some();
-    assert!(applies(fetch_like()));
-    let mut mc = fetch_like();
-    mc.dropout = DropoutConfig::Mc { rate: 0.05 };
-    assert!(!applies(mc));
-    assert!(!applies(NetConfig::categorical(8, 4, vec![16])));
+    for (name, config) in cases() {
+        assert!(applies(config), "{name}");
+    }
+    let mut cnn = NetConfig::categorical(0, 6, vec![]);
+    cnn.obs_shape = vec![4, 84, 84];
+    cnn.trunk = crate::config::TrunkConfig::NatureCnn { hidden: vec![32] };
+    assert!(!applies(cnn));
     #[cfg(feature = "ndarray")]
     {
         let mut ndarray = fetch_like();
@@ -108,13 +133,13 @@ fn one_minibatchs_loss_and_every_gradient_are_the_graphs() {
         for (step, rows) in [7usize, 32, 1].into_iter().enumerate() {
             let what = format!("{name}, minibatch {step}");
             let (x, y) = batch(&learner, rows, &mut rng);
-            let noise = learner.sample_noise(rows, &mut rng, &learner.device, true);
+            let noise = learner.sample_noise(rows, &mut rng, true);
             let (d, dims) = (learner.params().obs_len(), learner.params().out_dim());
             let loss = learner.loss(
                 &learner.model,
                 tensor2(x.clone(), rows, d, &learner.device),
                 tensor2(y.clone(), rows, dims, &learner.device),
-                &noise,
+                noise.clone(),
                 40,
             );
             let want_loss = to_vec(loss.clone())[0];
@@ -127,14 +152,12 @@ fn one_minibatchs_loss_and_every_gradient_are_the_graphs() {
             let mut checked = 0;
             for (i, layer) in learner.model.dense().enumerate() {
                 let layer_name = learner.model.dense_name(i);
-                let p_logit = layer.p_logit.as_ref().unwrap();
-                for (id, param, part) in [
-                    (layer.weight.id, layer.weight.val(), "weight"),
-                    (layer.bias.id, layer.bias.val(), "bias"),
-                    (p_logit.id, p_logit.val(), "rate logit"),
-                ] {
+                let rate = layer.p_logit.as_ref().map(|p| (p.id, "rate logit"));
+                for (id, part) in [(layer.weight.id, "weight"), (layer.bias.id, "bias")]
+                    .into_iter()
+                    .chain(rate)
+                {
                     let want: Tensor<2> = grads.get::<2>(id).expect("every parameter has a gradient");
-                    let _ = param;
                     let rel = if part == "rate logit" { RATE_LOGIT_REL } else { 1e-4 };
                     assert_close(
                         &got[&id.val()],
@@ -151,15 +174,21 @@ fn one_minibatchs_loss_and_every_gradient_are_the_graphs() {
 }
 
 /// `count` labelled states of `learner`'s shapes, drawn from `seed`.
-fn labelled(learner: &NetLearner, count: usize, seed: u64) -> LabelledSet {
+pub(crate) fn labelled(learner: &NetLearner, count: usize, seed: u64) -> LabelledSet {
     let mut rng = SeededRng::seed_from_u64(seed);
     let (x, y) = batch(learner, count, &mut rng);
     let (d, dims) = (learner.params().obs_len(), learner.params().out_dim());
     let mut data = LabelledSet::new();
     for i in 0..count {
+        let row = &y[i * dims..(i + 1) * dims];
+        let action = if discrete(learner) {
+            Action::Discrete(row.iter().position(|&v| v == 1.0).unwrap())
+        } else {
+            Action::Continuous(row.to_vec())
+        };
         data.push(
             Observation::vector(x[i * d..(i + 1) * d].to_vec()),
-            Action::Continuous(y[i * dims..(i + 1) * dims].to_vec()),
+            action,
             Driver::Learner,
             0,
         );
@@ -173,7 +202,9 @@ fn weights(learner: &NetLearner) -> BTreeMap<String, Vec<f32>> {
         let name = learner.model.dense_name(i);
         out.insert(format!("{name}.weight"), to_vec(layer.weight.val()));
         out.insert(format!("{name}.bias"), to_vec(layer.bias.val()));
-        out.insert(format!("{name}.p_logit"), to_vec(layer.p_logit.as_ref().unwrap().val()));
+        if let Some(p) = &layer.p_logit {
+            out.insert(format!("{name}.p_logit"), to_vec(p.val()));
+        }
     }
     out
 }

@@ -3,11 +3,10 @@
 
 use burn::module::Module;
 use burn::optim::GradientsParams;
-use burn::tensor::activation::{log_softmax, softmax};
+use burn::tensor::activation::log_softmax;
 use burn::tensor::{Device, Tensor, TensorData};
 use il_core::{
-    Action, CategoricalCommittee, Check, Committee, GaussianCommittee, LabelledSet, Learner, LearnerError, Observation,
-    Policy, SeededRng, UpdateStats,
+    Action, Check, Committee, LabelledSet, Learner, LearnerError, Observation, Policy, SeededRng, UpdateStats,
 };
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -17,9 +16,7 @@ use crate::config::{Backend, DropoutConfig, HeadConfig, NetConfig, NetParams};
 use crate::error::NetsError;
 use crate::fused::{self, Fused};
 use crate::net::{Net, Noise, gaussian_mean};
-
-/// Most rows (states x passes) one committee forward takes; larger requests are split.
-const MAX_COMMITTEE_ROWS: usize = 8192;
+use crate::plain::PlainNet;
 
 /// The drop rate of one dense layer's input, as a user inspects it.
 #[derive(Clone, Debug, PartialEq)]
@@ -28,19 +25,6 @@ pub struct DropRate {
     pub layer: String,
     /// Probability of dropping a unit of the layer's input.
     pub rate: f32,
-}
-
-/// Deterministic predictions (dropout off) for a batch of states.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Predictions {
-    /// Number of states.
-    pub states: usize,
-    /// Classes (categorical) or action dimensions (Gaussian).
-    pub dims: usize,
-    /// Class probabilities or action means, `[state][dim]`.
-    pub values: Vec<f32>,
-    /// Log-variances `[state][dim]` of a heteroscedastic head.
-    pub log_vars: Option<Vec<f32>>,
 }
 
 /// A learner on a burn net: an MLP or Nature-DQN trunk, a categorical or Gaussian head, MC or
@@ -55,11 +39,14 @@ pub struct NetLearner {
     /// The net on the autodiff device, trained in place.
     pub(crate) model: Net,
     /// A copy of `model` without autodiff, for predictions; refreshed after every update.
-    valid: Net,
+    pub(crate) valid: Net,
+    /// The plain-buffer copy that the MLPs without concrete dropout predict with (`plain.rs`),
+    /// refreshed with `valid`; `None` for the learners that predict through burn.
+    pub(crate) plain: Option<PlainNet>,
     /// Adam's state, burn's arithmetic in one pass (`adam.rs`).
     pub(crate) optim: Adam,
     /// `[1, dims]` action bounds on the autodiff and plain devices.
-    max_action: Option<(Tensor<2>, Tensor<2>)>,
+    pub(crate) max_action: Option<(Tensor<2>, Tensor<2>)>,
     /// Greedy roll-out actions taken with dropout passes: the seed of the next one's stream.
     pub(crate) act_calls: u64,
     /// Evaluation actions taken with dropout passes: the seed of the next one's stream.
@@ -76,14 +63,6 @@ impl std::fmt::Debug for NetLearner {
             .field("updates", &self.updates)
             .finish_non_exhaustive()
     }
-}
-
-/// SplitMix64's finaliser, to derive the act passes' seeds.
-fn mix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
 
 /// The device of `backend`; `NetConfig`'s check refuses a backend this build leaves out.
@@ -121,6 +100,7 @@ impl NetLearner {
         let mut init_rng = SeededRng::seed_from_u64(seed);
         let model = Net::new(&params, &mut init_rng, &device);
         let valid = model.valid();
+        let plain = PlainNet::new(&valid, &params);
         let t = &config.training;
         let optim = Adam::new(t.grad_clip_norm);
         let max_action = match &config.head {
@@ -140,6 +120,7 @@ impl NetLearner {
             valid_device,
             model,
             valid,
+            plain,
             optim,
             max_action,
             act_calls: 0,
@@ -217,7 +198,7 @@ impl NetLearner {
         Ok(buf)
     }
 
-    fn gather_refs(&self, states: &[&Observation]) -> Result<Vec<f32>, NetsError> {
+    pub(crate) fn gather_refs(&self, states: &[&Observation]) -> Result<Vec<f32>, NetsError> {
         self.gather(states.iter().map(|o| (*o).clone()).enumerate())
     }
 
@@ -254,7 +235,7 @@ impl NetLearner {
     /// MSE averaged over every element; the heteroscedastic term summed over action dims and
     /// averaged over the rows, with the concrete-dropout regulariser (N = `n_total`) added once per
     /// action dim; and `l2 * sum W^2 / 2`.
-    pub(crate) fn loss(&self, model: &Net, x: Tensor<2>, y: Tensor<2>, noise: &Noise, n_total: usize) -> Tensor<1> {
+    pub(crate) fn loss(&self, model: &Net, x: Tensor<2>, y: Tensor<2>, noise: Noise, n_total: usize) -> Tensor<1> {
         let rows = x.dims()[0] as f32;
         let dims = self.params.out_dim() as f32;
         let feats = model.features(x, &self.config().obs_shape);
@@ -336,7 +317,7 @@ impl NetLearner {
                     xb.extend_from_slice(&x_all[i * d..(i + 1) * d]);
                     yb.extend_from_slice(&y_all[i * dims..(i + 1) * dims]);
                 }
-                let noise = self.sample_noise(rows, rng, &self.device, true);
+                let noise = self.sample_noise(rows, rng, true);
                 if let Some(f) = fused.as_mut() {
                     let value = f.loss_and_gradient(&xb, &yb, rows, &noise.sites, n);
                     f.step(&mut self.optim, t.learning_rate as f32, t.grad_clip_norm);
@@ -347,7 +328,7 @@ impl NetLearner {
                 }
                 let x = tensor2(xb, rows, d, &self.device);
                 let y = tensor2(yb, rows, dims, &self.device);
-                let loss = self.loss(&model, x, y, &noise, n);
+                let loss = self.loss(&model, x, y, noise, n);
                 let detached = loss.clone().detach();
                 epoch_loss = Some(match epoch_loss {
                     None => detached,
@@ -367,7 +348,7 @@ impl NetLearner {
             None => epoch_loss.map(|l| f64::from(to_vec(l)[0]) / epoch_steps as f64),
         };
         self.model = model;
-        self.valid = self.model.valid();
+        self.refresh_predictions();
         self.updates += 1;
         if let Some(l) = loss.filter(|l| !l.is_finite()) {
             return Err(NetsError::NotFinite {
@@ -386,152 +367,6 @@ impl NetLearner {
         })
     }
 
-    /// Deterministic predictions (dropout off) for `states`: class probabilities or action means
-    /// (and log-variances).
-    pub fn predict(&self, states: &[&Observation]) -> Result<Predictions, NetsError> {
-        let _flush = crate::cpu::FlushDenormals::new();
-        let s = states.len();
-        let x = tensor2(self.gather_refs(states)?, s, self.params.obs_len(), &self.valid_device);
-        let out = self.valid.forward_dense(
-            self.valid.features(x, &self.config().obs_shape),
-            &Noise::default(),
-            self.params.log_var_min(),
-        );
-        let values = match &self.max_action {
-            None => to_vec(softmax(out.out, 1)),
-            Some((_, max_a)) => to_vec(gaussian_mean(out.out, max_a)),
-        };
-        Ok(Predictions {
-            states: s,
-            dims: self.params.out_dim(),
-            values,
-            log_vars: out.log_var.map(to_vec),
-        })
-    }
-
-    /// `passes` stochastic passes for each state, batched: values (probabilities or means) and
-    /// log-variances, both `[state][pass][dim]`.
-    fn passes(
-        &self,
-        states: &[&Observation],
-        passes: usize,
-        rng: &mut SeededRng,
-    ) -> Result<(Vec<f32>, Option<Vec<f32>>), NetsError> {
-        let _flush = crate::cpu::FlushDenormals::new();
-        if states.is_empty() {
-            return Err(NetsError::NoStates);
-        }
-        let d = self.params.obs_len();
-        let x_all = self.gather_refs(states)?;
-        let chunk = (MAX_COMMITTEE_ROWS / passes).max(1);
-        let mut values = Vec::with_capacity(states.len() * passes * self.params.out_dim());
-        let mut log_vars = self
-            .valid
-            .log_var
-            .as_ref()
-            .map(|_| Vec::with_capacity(values.capacity()));
-        for (c, xs) in x_all.chunks(chunk * d).enumerate() {
-            let rows = xs.len() / d;
-            let x = tensor2(xs.to_vec(), rows, d, &self.valid_device);
-            let feats = self.valid.features(x, &self.config().obs_shape);
-            let f = feats.dims()[1];
-            // Each state repeated `passes` times in a row: the output rows are [state][pass].
-            let stacked: Tensor<2> = feats
-                .unsqueeze_dim::<3>(1)
-                .repeat_dim(1, passes)
-                .reshape([rows * passes, f]);
-            let noise = self.sample_noise(rows * passes, rng, &self.valid_device, false);
-            let out = self.valid.forward_dense(stacked, &noise, self.params.log_var_min());
-            let v = match &self.max_action {
-                None => to_vec(softmax(out.out, 1)),
-                Some((_, max_a)) => to_vec(gaussian_mean(out.out, max_a)),
-            };
-            if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-                let state = c * chunk + i / (passes * self.params.out_dim());
-                return Err(NetsError::NotFinite {
-                    what: format!("committee output for state {state}"),
-                    value: f64::from(v[i]),
-                });
-            }
-            values.extend(v);
-            if let (Some(all), Some(lv)) = (log_vars.as_mut(), out.log_var) {
-                all.extend(to_vec(lv));
-            }
-        }
-        Ok((values, log_vars))
-    }
-
-    /// Committee predictions: `committee_passes` dropout passes per state in one batched forward,
-    /// masks drawn from `rng`.
-    pub fn predict_committee(&self, states: &[&Observation], rng: &mut SeededRng) -> Result<Committee, NetsError> {
-        let t = self.config().committee_passes;
-        let dims = self.params.out_dim();
-        let (values, log_vars) = self.passes(states, t, rng)?;
-        let committee = match self.max_action {
-            None => CategoricalCommittee::new(states.len(), t, dims, values).map(Committee::Categorical),
-            Some(_) => GaussianCommittee::new(states.len(), t, dims, values, log_vars).map(Committee::Gaussian),
-        };
-        committee.map_err(|e| NetsError::NotFinite {
-            what: e.to_string(),
-            value: f64::NAN,
-        })
-    }
-
-    /// The greedy action in a training roll-out: from the deterministic net, or from the mean of
-    /// `act_passes` dropout passes (their masks from a stream derived from the seed and the number
-    /// of such calls).
-    pub fn greedy(&mut self, obs: &Observation) -> Result<Action, NetsError> {
-        let passes = self.config().act_passes;
-        let calls = self.act_calls;
-        if passes > 0 {
-            self.act_calls += 1;
-        }
-        self.greedy_from(obs, passes, mix(self.seed ^ 0xAC7) ^ mix(calls))
-    }
-
-    /// The greedy action at evaluation: from the mean of [`NetParams::eval_passes`] passes (0: the
-    /// deterministic net), their masks from a stream of their own.
-    pub fn greedy_eval(&mut self, obs: &Observation) -> Result<Action, NetsError> {
-        let passes = self.params.eval_passes();
-        let calls = self.eval_calls;
-        if passes > 0 {
-            self.eval_calls += 1;
-        }
-        self.greedy_from(obs, passes, mix(self.seed ^ 0xE7A1) ^ mix(calls))
-    }
-
-    /// The argmax (categorical) or the mean (Gaussian) of `passes` passes drawn from a stream
-    /// seeded by `stream`, or of the deterministic net for 0 passes or no dropout.
-    fn greedy_from(&self, obs: &Observation, passes: usize, stream: u64) -> Result<Action, NetsError> {
-        let mean = if passes == 0 || matches!(self.config().dropout, DropoutConfig::None) {
-            self.predict(&[obs])?.values
-        } else {
-            let mut rng = SeededRng::seed_from_u64(stream);
-            let (values, _) = self.passes(&[obs], passes, &mut rng)?;
-            let dims = self.params.out_dim();
-            let mut mean = vec![0.0f32; dims];
-            for row in values.chunks_exact(dims) {
-                for (m, v) in mean.iter_mut().zip(row) {
-                    *m += v / passes as f32;
-                }
-            }
-            mean
-        };
-        if let Some(i) = mean.iter().position(|x| !x.is_finite()) {
-            return Err(NetsError::NotFinite {
-                what: format!("greedy output {i}"),
-                value: f64::from(mean[i]),
-            });
-        }
-        Ok(match self.max_action {
-            None => {
-                let best = (1..mean.len()).fold(0, |b, i| if mean[i] > mean[b] { i } else { b });
-                Action::Discrete(best)
-            }
-            Some(_) => Action::Continuous(mean),
-        })
-    }
-
     /// The net without autodiff that predictions use (the trained weights).
     pub(crate) fn valid_net(&self) -> &Net {
         &self.valid
@@ -540,7 +375,13 @@ impl NetLearner {
     /// Replaces the nets after a load.
     pub(crate) fn set_model(&mut self, model: Net) {
         self.model = model;
+        self.refresh_predictions();
+    }
+
+    /// The predictions' copies of `model`: burn's net without autodiff, and the plain buffers.
+    fn refresh_predictions(&mut self) {
         self.valid = self.model.valid();
+        self.plain = PlainNet::new(&self.valid, &self.params);
     }
 }
 

@@ -19,6 +19,7 @@ mod cpu;
 mod error;
 mod export;
 mod fused;
+mod fused_loss;
 #[cfg(test)]
 mod fused_tests;
 mod learner;
@@ -29,6 +30,10 @@ mod noise;
 #[cfg(test)]
 mod noise_tests;
 mod persist;
+mod plain;
+#[cfg(test)]
+mod plain_tests;
+mod predict;
 
 pub use config::{
     Backend, DEFAULT_CONCRETE_EPS, DEFAULT_LOG_VAR_MIN, DropoutConfig, GaussianLoss, HeadConfig, LargeBatches,
@@ -36,4 +41,5 @@ pub use config::{
 };
 pub use error::NetsError;
 pub use export::CONFIG_KEY;
-pub use learner::{DropRate, NetLearner, Predictions};
+pub use learner::{DropRate, NetLearner};
+pub use predict::Predictions;

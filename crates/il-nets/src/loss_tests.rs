@@ -37,7 +37,7 @@ fn loss_of(learner: &NetLearner, x: &[&[f32]], y: &[&[f32]], n_total: usize) -> 
         let flat: Vec<f32> = rows.iter().flat_map(|r| r.iter().copied()).collect();
         Tensor::<2>::from_data(TensorData::new(flat, [rows.len(), cols]), &learner.device)
     };
-    let loss = learner.loss(&learner.model, tensor(x), tensor(y), &Noise::default(), n_total);
+    let loss = learner.loss(&learner.model, tensor(x), tensor(y), Noise::default(), n_total);
     f64::from(loss.into_data().try_to_vec::<f32>().unwrap()[0])
 }
 

@@ -89,10 +89,13 @@ impl Dense {
     }
 
     /// `x W + b` after the dropout `site` (if any) is applied to `x`.
-    fn forward(&self, x: Tensor<2>, site: Option<&Site>, temperature: f32) -> Tensor<2> {
+    fn forward(&self, x: Tensor<2>, site: Option<Site>, temperature: f32) -> Tensor<2> {
         let x = match site {
             None => x,
-            Some(Site::Mask(m)) => x * m.clone(),
+            Some(Site::Mask { values, rows }) => {
+                let (width, device) = (values.len() / rows, x.device());
+                x * tensor2(values, rows, width, &device)
+            }
             Some(Site::Concrete { z, rows, eps }) => {
                 let p_logit = self
                     .p_logit
@@ -100,10 +103,10 @@ impl Dense {
                     .expect("concrete site on a layer without a rate")
                     .val();
                 let a = to_vec(p_logit.clone())[0];
-                let rate = ConcreteRate::from_logit(a, temperature, *eps);
+                let rate = ConcreteRate::from_logit(a, temperature, eps);
                 let (mut masks, mut slopes) = (vec![0.0; z.len()], vec![0.0; z.len()]);
-                rate.masks_and_slopes(z, &mut masks, &mut slopes);
-                let (rows, width, device) = (*rows, z.len() / rows, x.device());
+                rate.masks_and_slopes(&z, &mut masks, &mut slopes);
+                let (width, device) = (z.len() / rows, x.device());
                 let mask = tensor2(masks, rows, width, &device);
                 let slope = tensor2(slopes, rows, width, &device);
                 // Zero in value, with derivative 1 in the logit: the masks below are the relaxed
@@ -113,6 +116,15 @@ impl Dense {
             }
         };
         x.matmul(self.weight.val()) + self.bias.val()
+    }
+
+    /// `[input, output]`, and the weights (row-major) and bias as plain buffers.
+    pub(crate) fn plain_weights(&self) -> ([usize; 2], Vec<f32>, Vec<f32>) {
+        (
+            self.weight.val().dims(),
+            to_vec(self.weight.val()),
+            to_vec(self.bias.val()),
+        )
     }
 
     /// The logit of this layer's concrete-dropout rate, if it has one.
@@ -139,8 +151,9 @@ impl Conv {
 /// What is applied to the input of one dense layer in a stochastic pass.
 #[derive(Clone, Debug)]
 pub(crate) enum Site {
-    /// A fixed multiplicative mask (0 or `1 / (1 - rate)`), `[rows, width]`.
-    Mask(Tensor<2>),
+    /// A fixed multiplicative mask (MC dropout's 0 or `1 / (1 - rate)`, or concrete dropout's
+    /// relaxed masks in predictions), `rows x width` row-major.
+    Mask { values: Vec<f32>, rows: usize },
     /// Logistic draws `z` (`noise::logistic`), `rows x width` row-major; the layer turns them
     /// into relaxed Bernoulli masks with its own rate and `eps`, differentiably (training).
     Concrete { z: Vec<f32>, rows: usize, eps: f32 },
@@ -276,16 +289,16 @@ impl Net {
 
     /// The dense part of the forward pass from features, with the dropout sites of `noise`
     /// (empty sites: the deterministic net) and the log-variance's least value (`None`: the raw output).
-    pub fn forward_dense(&self, mut x: Tensor<2>, noise: &Noise, log_var_min: Option<f32>) -> Output {
-        let site = |i: usize| noise.sites.get(i).and_then(Option::as_ref);
+    pub fn forward_dense(&self, mut x: Tensor<2>, noise: Noise, log_var_min: Option<f32>) -> Output {
         let t = noise.temperature;
-        for (i, layer) in self.trunk.iter().enumerate() {
-            x = relu(layer.forward(x, site(i), t));
+        let mut sites = noise.sites.into_iter();
+        let mut site = || sites.next().flatten();
+        for layer in &self.trunk {
+            x = relu(layer.forward(x, site(), t));
         }
-        let n = self.trunk.len();
-        let out = self.head.forward(x.clone(), site(n), t);
+        let out = self.head.forward(x.clone(), site(), t);
         let log_var = self.log_var.as_ref().map(|l| {
-            let raw = l.forward(x, site(n + 1), t);
+            let raw = l.forward(x, site(), t);
             match log_var_min {
                 Some(m) => bounded_log_var(raw, m),
                 None => raw,

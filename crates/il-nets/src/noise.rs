@@ -1,13 +1,12 @@
 //! The dropout sites of one stochastic pass: MC dropout masks, and concrete dropout's logistic
 //! noise (training) or relaxed masks (predictions), drawn from the learner's seeded streams.
 
-use burn::tensor::Device;
 use il_core::SeededRng;
 use rand::RngExt;
 
 use crate::config::DropoutConfig;
 use crate::cpu::Kernel;
-use crate::learner::{NetLearner, tensor2};
+use crate::learner::NetLearner;
 use crate::net::{Noise, Site};
 
 impl NetLearner {
@@ -15,7 +14,7 @@ impl NetLearner {
     /// concrete sites are the logistic noise, which the layer turns into masks with its rate as it
     /// is at that step (and their slopes, for the rate's gradient); for predictions (`train`
     /// false) they are the masks themselves.
-    pub(crate) fn sample_noise(&self, rows: usize, rng: &mut SeededRng, device: &Device, train: bool) -> Noise {
+    pub(crate) fn sample_noise(&self, rows: usize, rng: &mut SeededRng, train: bool) -> Noise {
         let dense: Vec<usize> = self.model.dense().map(|d| d.input_dim()).collect();
         let n = self.model.trunk.len();
         match self.config().dropout {
@@ -24,10 +23,11 @@ impl NetLearner {
             DropoutConfig::Mc { rate } => {
                 let scale = 1.0 / (1.0 - rate);
                 let mut mask = |width: usize| {
-                    let m: Vec<f32> = (0..rows * width)
-                        .map(|_| if rng.random::<f32>() < rate { 0.0 } else { scale })
-                        .collect();
-                    Site::Mask(tensor2(m, rows, width, device))
+                    let mut m = uniforms(rng, rows * width);
+                    for v in &mut m {
+                        *v = if *v < rate { 0.0 } else { scale };
+                    }
+                    Site::Mask { values: m, rows }
                 };
                 // After every hidden layer: the inputs of trunk layers 1.. and of the heads, which
                 // share one mask (it is one dropout layer on the last hidden layer).
@@ -68,7 +68,7 @@ impl NetLearner {
                             let rate = ConcreteRate::from_logit(a, temperature, eps);
                             let mut m = draws(rows * w);
                             rate.masks_in_place(&mut m);
-                            Some(Site::Mask(tensor2(m, rows, w, device)))
+                            Some(Site::Mask { values: m, rows })
                         })
                         .collect()
                 };
@@ -100,9 +100,19 @@ pub(crate) fn logistic(u: f32, eps: f32) -> f32 {
 
 /// `count` logistic draws ([`logistic`]) of uniforms from `rng`.
 pub(crate) fn concrete_draws(rng: &mut SeededRng, count: usize, eps: f32) -> Vec<f32> {
-    let mut z: Vec<f32> = (0..count).map(|_| rng.random::<f32>()).collect();
+    let mut z = uniforms(rng, count);
     logistic_in_place(&mut z, eps);
     z
+}
+
+/// `count` uniforms in [0, 1) from `rng`: the values of as many `rng.random::<f32>()` calls (the
+/// top 24 bits of one `u32` each, times 2^-24), the `u32`s drawn in one bulk fill, which takes
+/// the stream's words in the same order (`uniforms_are_one_random_f32_per_word_in_order`).
+pub(crate) fn uniforms(rng: &mut SeededRng, count: usize) -> Vec<f32> {
+    let mut words = vec![0u32; count];
+    rng.fill(&mut words[..]);
+    let scale = 1.0 / (1u32 << 24) as f32;
+    words.into_iter().map(|w| scale * (w >> 8) as f32).collect()
 }
 
 /// [`logistic`] of every value of `u`, in place.

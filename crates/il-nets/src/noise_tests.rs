@@ -1,7 +1,7 @@
 //! The concrete noise's logarithm and exponential (`noise.rs`) against f64's, in ulps, over the
 //! ranges the draws and masks use.
 
-use crate::noise::{exp_nonpositive, ln_positive, logistic};
+use crate::noise::{exp_nonpositive, ln_positive, logistic, uniforms};
 
 /// `got`'s distance from `want` in units of f32's spacing at `want`.
 fn ulps(got: f32, want: f64) -> f64 {
@@ -63,6 +63,27 @@ fn a_logistic_draw_is_the_original_formula() {
                 (f64::from(got) - want).abs() <= 4e-7 * want.abs().max(1.0),
                 "eps {eps}, u {u}: {got} against {want}"
             );
+        }
+    }
+}
+
+#[test]
+fn uniforms_are_one_random_f32_per_word_in_order() {
+    use il_core::SeededRng;
+    use rand::{Rng, RngExt, SeedableRng};
+    // From the stream's start and after draws of other widths (a u64 spans two words).
+    for skip in [0usize, 1, 3, 15, 16, 17] {
+        let (mut a, mut b) = (SeededRng::seed_from_u64(7), SeededRng::seed_from_u64(7));
+        for _ in 0..skip {
+            a.next_u32();
+            b.next_u32();
+        }
+        let _ = (a.next_u64(), b.next_u64());
+        for count in [0usize, 1, 5, 64, 1001] {
+            let want: Vec<u32> = (0..count).map(|_| a.random::<f32>().to_bits()).collect();
+            let got: Vec<u32> = uniforms(&mut b, count).into_iter().map(f32::to_bits).collect();
+            assert_eq!(got, want, "{count} after {skip} words");
+            assert_eq!(a.next_u32(), b.next_u32(), "the stream goes on alike");
         }
     }
 }
