@@ -269,7 +269,8 @@ impl Fused {
         for layer in &mut self.layers {
             let [w_id, b_id] = layer.ids;
             let d_a = [layer.d_a];
-            let mut a: Vec<f32> = layer.a.into_iter().collect();
+            // A layer has a rate logit and its id together, or neither.
+            let mut a = [layer.a.unwrap_or(0.0)];
             let rate = layer.a_id.map(|id| (id, &mut a[..], &d_a[..]));
             let params = [
                 (w_id, &mut layer.w[..], &layer.d_w[..]),
@@ -279,7 +280,7 @@ impl Fused {
                 let (path, shape) = &self.paths[&id];
                 adam.update(id, path, shape, values, grad, scale(grad), lr);
             }
-            layer.a = a.first().copied();
+            layer.a = layer.a.map(|_| a[0]);
             layer.d_b.iter_mut().for_each(|g| *g = 0.0);
         }
     }
