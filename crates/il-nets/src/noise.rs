@@ -112,7 +112,9 @@ pub(crate) fn uniforms(rng: &mut SeededRng, count: usize) -> Vec<f32> {
     let mut words = vec![0u32; count];
     rng.fill(&mut words[..]);
     let scale = 1.0 / (1u32 << 24) as f32;
-    words.into_iter().map(|w| scale * (w >> 8) as f32).collect()
+    // `w >> 8` is below 2^24, so through `i32` it converts exactly as through `u32`, and the
+    // signed conversion is one SIMD instruction where the unsigned one is not.
+    words.into_iter().map(|w| scale * ((w >> 8) as i32) as f32).collect()
 }
 
 /// [`logistic`] of every value of `u`, in place.
