@@ -1,6 +1,7 @@
 //! Criterion benches: one training step and one committee prediction (32 states x 32 passes) of the
 //! LunarLander and Fetch nets, and a greedy action, on both CPU backends, each beside its
-//! arithmetic floor (the same matrix products on faer), with a table of the ratios at the end.
+//! arithmetic floor (the same matrix products on faer), with a table of the ratios at the end
+//! (which also times the evaluation action, the deterministic net on one state).
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -305,6 +306,15 @@ fn ratios() {
             || floor.run(),
         );
         row(&format!("act ({} rows)", act_rows(&config)), ours, base);
+        // The evaluation action: the deterministic net on one state, as the original evaluates.
+        let mut floor = Floor::new(&config, 1, false);
+        let (ours, base) = back_to_back(
+            || {
+                black_box(learner.act_eval(&obs[0]).unwrap());
+            },
+            || floor.run(),
+        );
+        row("act at evaluation (1 row)", ours, base);
     }
 }
 
@@ -317,8 +327,10 @@ fn main() {
     benches(&mut c);
     burn_op_cost(&mut c);
     c.final_summary();
-    // Only for a whole run: a filter (or an option's value) selects some benches, not the table.
-    if std::env::args().skip(1).all(|a| a.starts_with("--")) {
+    // For a whole run, or for the filter `ratios` alone (which selects no criterion bench): any
+    // other filter (or an option's value) selects some benches, not the table.
+    let filters: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
+    if filters.is_empty() || filters == ["ratios"] {
         ratios();
     }
 }
