@@ -49,6 +49,38 @@ struct Moments {
 pub(crate) struct Adam {
     clip_norm: Option<f32>,
     state: BTreeMap<u64, Moments>,
+    corrections: Corrections,
+}
+
+/// The bias corrections of the last step's `time` (every parameter of a net takes its steps
+/// together, so they share it): two `powi` calls and a square root per parameter and step were a
+/// few percent of a LunarLander step. A cache of a function of `time` alone: any two are equal.
+#[derive(Clone, Debug, Default)]
+struct Corrections(Option<(i32, [f32; 2])>);
+
+impl PartialEq for Corrections {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl Corrections {
+    /// `[sqrt(1 - beta2^t) / (1 - beta1^t), epsilon sqrt(1 - beta2^t)]` at `time` `t`.
+    #[inline(always)]
+    fn at(&mut self, time: i32) -> [f32; 2] {
+        match self.0 {
+            Some((t, c)) if t == time => c,
+            _ => {
+                let bias_correction2_sqrt = (1.0 - BETA_2.powi(time)).sqrt();
+                let c = [
+                    bias_correction2_sqrt / (1.0 - BETA_1.powi(time)),
+                    EPSILON * bias_correction2_sqrt,
+                ];
+                self.0 = Some((time, c));
+                c
+            }
+        }
+    }
 }
 
 impl Adam {
@@ -57,6 +89,7 @@ impl Adam {
         Adam {
             clip_norm,
             state: BTreeMap::new(),
+            corrections: Corrections::default(),
         }
     }
 
@@ -103,10 +136,7 @@ impl Adam {
             Entry::Occupied(slot) => (slot.into_mut(), false),
         };
         moments.time += 1;
-        let time = moments.time as i32;
-        let bias_correction2_sqrt = (1.0 - BETA_2.powi(time)).sqrt();
-        let combined_factor = bias_correction2_sqrt / (1.0 - BETA_1.powi(time));
-        let epsilon = EPSILON * bias_correction2_sqrt;
+        let [combined_factor, epsilon] = self.corrections.at(moments.time as i32);
         let elements = params
             .iter_mut()
             .zip(moments.first.iter_mut())
@@ -239,7 +269,11 @@ impl Adam {
                 },
             );
         }
-        Ok(Adam { clip_norm, state })
+        Ok(Adam {
+            clip_norm,
+            state,
+            corrections: Corrections::default(),
+        })
     }
 
     /// Checks that every parameter with state is one of `module`'s, of the state's shape, so that a

@@ -299,6 +299,7 @@ impl NetLearner {
             .filter(|_| plain_buffers)
             .map(|loss| Fused::from_net(&model, loss));
         let mut fused_sum = 0.0f32;
+        let (mut x_batch, mut y_batch) = (Vec::new(), Vec::new());
         'epochs: for _ in 0..t.epochs {
             if out_of_steps(steps) {
                 break;
@@ -311,8 +312,11 @@ impl NetLearner {
                     break 'epochs;
                 }
                 let rows = batch.len();
-                let mut xb = Vec::with_capacity(rows * d);
-                let mut yb = Vec::with_capacity(rows * dims);
+                // Taken (the graph's path keeps them in its tensors), else reused step to step.
+                let mut xb = std::mem::take(&mut x_batch);
+                let mut yb = std::mem::take(&mut y_batch);
+                xb.clear();
+                yb.clear();
                 for &i in batch {
                     xb.extend_from_slice(&x_all[i * d..(i + 1) * d]);
                     yb.extend_from_slice(&y_all[i * dims..(i + 1) * dims]);
@@ -320,6 +324,7 @@ impl NetLearner {
                 let noise = self.sample_noise(rows, rng, true);
                 if let Some(f) = fused.as_mut() {
                     let value = f.loss_and_gradient(&xb, &yb, rows, &noise.sites, n);
+                    (x_batch, y_batch) = (xb, yb);
                     f.step(&mut self.optim, t.learning_rate as f32, t.grad_clip_norm);
                     fused_sum = if epoch_steps == 0 { value } else { fused_sum + value };
                     steps += 1;
