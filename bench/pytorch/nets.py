@@ -22,7 +22,8 @@ Figures, each the median of `--rounds` rounds of calls (about 20 ms of calls a r
   the same forward with plain Bernoulli dropout (rate 0.1) in place of concrete dropout's
   relaxed masks, the kind of net the issue's 7.2 ms reference timed;
 - act: one greedy action as the thesis's learners act in roll-outs (the mean of 32 dropout
-  passes, one forward of 32 rows), and at evaluation (the deterministic net, one row).
+  passes, one forward of 32 rows), and at evaluation (one row: the deterministic net with MC
+  dropout, one stochastic pass with concrete dropout, as the original's rules and ours).
 
 One thread (`torch.set_num_threads(1)`), as the Rust bench runs one. Prints a Markdown table
 (`--json`: one JSON object).
@@ -183,19 +184,19 @@ def main():
 
     def fetch_act_eval():
         with torch.no_grad():
-            mean, _ = fetch(fetch_obs[None], dropout=False)
+            mean, _ = fetch(fetch_obs[None], dropout=True)
             return mean[0].tolist()
 
     cases = [
         ("train step, batch 32", "LunarLander", lunar_step),
         ("committee, 32 x T=32", "LunarLander", lunar_committee),
         ("act, 32 passes", "LunarLander", lunar_act),
-        ("act, deterministic (1 row)", "LunarLander", lunar_act_eval),
+        ("act at evaluation (1 row)", "LunarLander", lunar_act_eval),
         ("train step, batch 32", "Fetch, concrete", fetch_step),
         ("committee, 32 x T=32", "Fetch, concrete", lambda: fetch_committee(False)),
         ("committee, 32 x T=32", "Fetch, plain dropout 0.1", lambda: fetch_committee(True)),
         ("act, 32 passes", "Fetch, concrete", fetch_act),
-        ("act, deterministic (1 row)", "Fetch", fetch_act_eval),
+        ("act at evaluation (1 row)", "Fetch, concrete", fetch_act_eval),
     ]
     rows = [{"bench": b, "net": n, "seconds": median_seconds(f)} for b, n, f in cases]
     if args.json:

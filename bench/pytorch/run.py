@@ -133,12 +133,12 @@ PAIRS = [
     (("step within an update, batch 32", "lunar_8-16-16-16-4"), ("train step, batch 32", "LunarLander")),
     (("committee, 32 x T=32", "lunar_8-16-16-16-4"), ("committee, 32 x T=32", "LunarLander")),
     (("act (32 rows)", "lunar_8-16-16-16-4"), ("act, 32 passes", "LunarLander")),
-    (("act at evaluation (1 row)", "lunar_8-16-16-16-4"), ("act, deterministic (1 row)", "LunarLander")),
+    (("act at evaluation (1 row)", "lunar_8-16-16-16-4"), ("act at evaluation (1 row)", "LunarLander")),
     (("update of one step, batch 32", "fetch_28-256x3-4_concrete"), ("train step, batch 32", "Fetch, concrete")),
     (("step within an update, batch 32", "fetch_28-256x3-4_concrete"), ("train step, batch 32", "Fetch, concrete")),
     (("committee, 32 x T=32", "fetch_28-256x3-4_concrete"), ("committee, 32 x T=32", "Fetch, concrete")),
     (("act (32 rows)", "fetch_28-256x3-4_concrete"), ("act, 32 passes", "Fetch, concrete")),
-    (("act at evaluation (1 row)", "fetch_28-256x3-4_concrete"), ("act, deterministic (1 row)", "Fetch")),
+    (("act at evaluation (1 row)", "fetch_28-256x3-4_concrete"), ("act at evaluation (1 row)", "Fetch, concrete")),
 ]
 
 

@@ -1,7 +1,8 @@
 //! Criterion benches: one training step and one committee prediction (32 states x 32 passes) of the
 //! LunarLander and Fetch nets, and a greedy action, on both CPU backends, each beside its
 //! arithmetic floor (the same matrix products on faer), with a table of the ratios at the end
-//! (which also times the evaluation action, the deterministic net on one state).
+//! (which also times the evaluation action on one state: the deterministic net, or one pass with
+//! concrete dropout).
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -306,7 +307,8 @@ fn ratios() {
             || floor.run(),
         );
         row(&format!("act ({} rows)", act_rows(&config)), ours, base);
-        // The evaluation action: the deterministic net on one state, as the original evaluates.
+        // The evaluation action on one state, by the original's rule: the deterministic net with MC
+        // dropout, one stochastic pass with concrete dropout.
         let mut floor = Floor::new(&config, 1, false);
         let (ours, base) = back_to_back(
             || {
