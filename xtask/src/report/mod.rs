@@ -47,6 +47,8 @@ struct Pending {
     method: String,
     label: String,
     finished: usize,
+    /// The finished seeds' own run times, added.
+    finished_seconds: f64,
     seeds: usize,
     /// Unfinished seeds that have records of this config, with the queries labelled so far.
     under_way: Vec<(u64, u64)>,
@@ -77,6 +79,7 @@ fn load_finished(
     let mut pending = Vec::new();
     for (k, run) in figure.runs.iter().enumerate() {
         let mut finished = 0;
+        let mut finished_seconds = 0.0;
         let mut under_way = Vec::new();
         for seed in 0..seeds as u64 {
             let dir = results.run_dir(&figure.config.id, run.method(), seed);
@@ -85,6 +88,7 @@ fn load_finished(
             }
             if dir.is_done() {
                 finished += 1;
+                finished_seconds += dir.summary()?.wall_seconds;
             } else if let Some(last) = dir.records()?.last() {
                 under_way.push((seed, last.total_queries));
             }
@@ -97,6 +101,7 @@ fn load_finished(
             method: run.method().to_string(),
             label: run.config().label.clone(),
             finished,
+            finished_seconds,
             seeds,
             under_way,
             max_queries: run.params().max_queries,
@@ -226,7 +231,14 @@ fn figure_section(plan: &Plan, figure: &CheckedFigure, seeds: usize, figures_dir
     let complete = pending.is_empty();
     let runs_total = figure.runs.len() * seeds;
     let runs_finished = methods.len() * seeds + pending.iter().map(|p| p.finished).sum::<usize>();
-    let compute: f64 = methods.iter().flat_map(|m| &m.summaries).map(|s| s.wall_seconds).sum();
+    // Every finished run's time, of the methods still in progress too; from +0, where an empty
+    // `sum` of floats is -0 and would print as "-0.0 min".
+    let compute = methods
+        .iter()
+        .flat_map(|m| &m.summaries)
+        .map(|s| s.wall_seconds)
+        .chain(pending.iter().map(|p| p.finished_seconds))
+        .fold(0.0, |a, b| a + b);
     let mut body = String::new();
     let _ = writeln!(
         body,
