@@ -44,6 +44,7 @@ def main():
     args = parser.parse_args()
 
     import torch
+    from lunar_net import LunarNet
 
     torch.set_num_threads(1)
     torch.manual_seed(0)
@@ -60,23 +61,6 @@ def main():
                 call()
             times.append((time.perf_counter() - start) / reps)
         return statistics.median(times)
-
-    # LunarLander's learner.
-    class Lunar(torch.nn.Module):
-        def __init__(self):
-            super().__init__()
-            self.layers = torch.nn.ModuleList(
-                [torch.nn.Linear(8, 16), torch.nn.Linear(16, 16), torch.nn.Linear(16, 16), torch.nn.Linear(16, 4)]
-            )
-
-        def forward(self, x, dropout):
-            for i, layer in enumerate(self.layers):
-                if i > 0:
-                    x = torch.nn.functional.dropout(x, 0.05, training=dropout)
-                x = layer(x)
-                if i < len(self.layers) - 1:
-                    x = torch.relu(x)
-            return x
 
     # Fetch's learner: concrete dropout before every dense layer, two heads.
     temperature, eps, length_scale, n_total, log_var_min = 0.1, 1e-7, 5e-7, 1000, -10.0
@@ -130,7 +114,7 @@ def main():
         for p in parameters:
             torch.nn.utils.clip_grad_norm_([p], max_norm)
 
-    lunar, fetch = Lunar(), Fetch()
+    lunar, fetch = LunarNet(), Fetch()
     lunar_optim = torch.optim.Adam(lunar.parameters(), lr=1e-3)
     fetch_optim = torch.optim.Adam(fetch.parameters(), lr=1e-3)
     lx, ly = torch.rand(32, 8) * 2 - 1, torch.arange(32) % 4

@@ -42,6 +42,7 @@ def main():
     import numpy as np
     import torch
     from gymnasium.envs.box2d.lunar_lander import heuristic
+    from lunar_net import LunarNet
 
     torch.set_num_threads(1)
     torch.manual_seed(args.seed)
@@ -49,23 +50,7 @@ def main():
     env = gymnasium.make("LunarLander-v3")
     imported = time.perf_counter()
 
-    class Net(torch.nn.Module):
-        def __init__(self):
-            super().__init__()
-            self.layers = torch.nn.ModuleList(
-                [torch.nn.Linear(8, 16), torch.nn.Linear(16, 16), torch.nn.Linear(16, 16), torch.nn.Linear(16, 4)]
-            )
-
-        def forward(self, x, dropout):
-            for i, layer in enumerate(self.layers):
-                if i > 0:
-                    x = torch.nn.functional.dropout(x, 0.05, training=dropout)
-                x = layer(x)
-                if i < len(self.layers) - 1:
-                    x = torch.relu(x)
-            return x
-
-    net = Net()
+    net = LunarNet()
     optim = torch.optim.Adam(net.parameters(), lr=1e-3)
 
     def act_rollout(obs):
