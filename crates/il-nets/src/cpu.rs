@@ -1,6 +1,7 @@
 //! The CPU's floating-point state and features while a net computes: flush-to-zero, as
 //! TensorFlow does on CPU (the original code's framework), clean AVX registers after faer's
-//! matrix kernels, and the hot loops compiled for AVX2 where the CPU has it.
+//! matrix kernels, the hot loops compiled for AVX2 where the CPU has it, and burn-flex's matrix
+//! product on plain buffers.
 //!
 //! Adam's first moment of a parameter whose gradient is exactly zero (a bias behind a dead ReLU)
 //! decays by 0.9 per step and becomes subnormal after about 800 steps; x86 arithmetic on subnormal
@@ -107,6 +108,56 @@ pub(crate) fn with_avx2<K: Kernel>(kernel: K) -> K::Output {
 #[target_feature(enable = "avx2")]
 fn avx2<K: Kernel>(kernel: K) -> K::Output {
     kernel.run()
+}
+
+/// Matrix products of burn-flex's size or more run on every core, as burn-flex 0.22.1's
+/// `PARALLEL_THRESHOLD` (`m n k`, the same bits either way).
+const BURN_FLEX_PARALLEL: usize = 192 * 192 * 192;
+
+/// `dst = lhs rhs` of row-major `lhs` `[m, k]` and `rhs` `[k, n]` into `dst` `[m, n]`, with the
+/// one call to `gemm` that burn-flex 0.22.1 makes for a contiguous `[m, k] x [k, n]` `matmul`
+/// (`ops/matmul.rs`: the same strides, scalars and parallelism), so the products are burn's bit
+/// for bit (`plain_tests.rs`).
+pub(crate) fn burn_flex_product(dst: &mut [f32], lhs: &[f32], rhs: &[f32], m: usize, k: usize, n: usize) {
+    assert!(
+        lhs.len() == m * k && rhs.len() == k * n && dst.len() == m * n,
+        "product of [{m}, {k}] x [{k}, {n}] into {} values, from {} and {}",
+        dst.len(),
+        lhs.len(),
+        rhs.len()
+    );
+    let parallelism = if m.saturating_mul(n).saturating_mul(k) >= BURN_FLEX_PARALLEL {
+        gemm::Parallelism::Rayon(0)
+    } else {
+        gemm::Parallelism::None
+    };
+    // SAFETY: the three buffers hold the row-major matrices of these sizes (checked above), with
+    // unit column strides and row strides of their widths; `dst` is written, not read
+    // (`read_dst` false), and borrows nothing the other two do.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            1,
+            n as isize,
+            false,
+            lhs.as_ptr(),
+            1,
+            k as isize,
+            rhs.as_ptr(),
+            1,
+            n as isize,
+            0.0f32,
+            1.0f32,
+            false,
+            false,
+            false,
+            parallelism,
+        );
+    }
+    clear_upper_avx();
 }
 
 #[cfg(test)]

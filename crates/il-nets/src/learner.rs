@@ -40,8 +40,9 @@ pub struct NetLearner {
     pub(crate) model: Net,
     /// A copy of `model` without autodiff, for predictions; refreshed after every update.
     pub(crate) valid: Net,
-    /// The plain-buffer copy that the MLPs without concrete dropout predict with (`plain.rs`),
-    /// refreshed with `valid`; `None` for the learners that predict through burn.
+    /// The plain-buffer copy that the MLPs on flex predict with (`plain.rs`), refreshed with
+    /// `valid`; `None` for the learners that predict through burn (the convolution nets, the
+    /// ndarray backend, a categorical head with concrete dropout).
     pub(crate) plain: Option<PlainNet>,
     /// Adam's state, burn's arithmetic in one pass (`adam.rs`).
     pub(crate) optim: Adam,

@@ -15,7 +15,21 @@ impl NetLearner {
     /// is at that step (and their slopes, for the rate's gradient); for predictions (`train`
     /// false) they are the masks themselves.
     pub(crate) fn sample_noise(&self, rows: usize, rng: &mut SeededRng, train: bool) -> Noise {
-        let dense: Vec<usize> = self.model.dense().map(|d| d.input_dim()).collect();
+        self.noise_of(rows, rng, train, true)
+    }
+
+    /// [`sample_noise`](Self::sample_noise) for predictions; without `log_var` the log-variance
+    /// head's site (the last, drawn after every other) is left out.
+    pub(crate) fn prediction_noise(&self, rows: usize, rng: &mut SeededRng, log_var: bool) -> Noise {
+        self.noise_of(rows, rng, false, log_var)
+    }
+
+    fn noise_of(&self, rows: usize, rng: &mut SeededRng, train: bool, log_var: bool) -> Noise {
+        let mut dense: Vec<usize> = self.model.dense().map(|d| d.input_dim()).collect();
+        let skip_log_var = !log_var && self.model.log_var.is_some();
+        if skip_log_var {
+            dense.pop();
+        }
         let n = self.model.trunk.len();
         match self.config().dropout {
             DropoutConfig::None => Noise::default(),
@@ -35,7 +49,7 @@ impl NetLearner {
                 for &w in &dense[1..=n] {
                     sites.push(Some(mask(w)));
                 }
-                if self.model.log_var.is_some() {
+                if self.model.log_var.is_some() && !skip_log_var {
                     sites.push(sites[n].clone());
                 }
                 Noise {
@@ -57,14 +71,23 @@ impl NetLearner {
                         })
                         .collect()
                 } else {
-                    // The relaxed masks themselves, with each layer's rate.
-                    self.valid_net()
-                        .dense()
+                    // The relaxed masks themselves, with each layer's rate (the plain buffers'
+                    // copy of the logits, where the learner has one).
+                    let logits: Vec<f32> = match &self.plain {
+                        Some(plain) => plain.rate_logits.clone(),
+                        None => self
+                            .valid_net()
+                            .dense()
+                            .map(|l| {
+                                l.rate_logit()
+                                    .expect("every dense layer has a rate with concrete dropout")
+                            })
+                            .collect(),
+                    };
+                    logits
+                        .iter()
                         .zip(&dense)
-                        .map(|(layer, &w)| {
-                            let a = layer
-                                .rate_logit()
-                                .expect("every dense layer has a rate with concrete dropout");
+                        .map(|(&a, &w)| {
                             let rate = ConcreteRate::from_logit(a, temperature, eps);
                             let mut m = draws(rows * w);
                             rate.masks_in_place(&mut m);

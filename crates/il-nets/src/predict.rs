@@ -43,7 +43,7 @@ impl NetLearner {
         let _flush = crate::cpu::FlushDenormals::new();
         let s = states.len();
         if let Some(plain) = &self.plain {
-            let out = plain.forward(self.gather_refs(states)?, s, &Noise::default());
+            let out = plain.forward(self.gather_refs(states)?, s, &Noise::default(), true);
             return Ok(Predictions {
                 states: s,
                 dims: self.params.out_dim(),
@@ -70,12 +70,15 @@ impl NetLearner {
     }
 
     /// `passes` stochastic passes for each state, batched: values (probabilities or means) and
-    /// log-variances, both `[state][pass][dim]`.
+    /// log-variances, both `[state][pass][dim]`. Without `with_log_vars` the plain-buffer nets skip
+    /// the log-variance head and its draws, the last of each pass's: the values are the same, and
+    /// so is every draw of `rng` when it serves one call only (a greedy action's stream).
     fn passes(
         &self,
         states: &[&Observation],
         passes: usize,
         rng: &mut SeededRng,
+        with_log_vars: bool,
     ) -> Result<(Vec<f32>, Option<Vec<f32>>), NetsError> {
         let _flush = crate::cpu::FlushDenormals::new();
         if states.is_empty() {
@@ -99,8 +102,8 @@ impl NetLearner {
                     for state in xs.chunks_exact(d) {
                         (0..passes).for_each(|_| stacked.extend_from_slice(state));
                     }
-                    let noise = self.sample_noise(rows * passes, rng, false);
-                    let out = plain.forward(stacked, rows * passes, &noise);
+                    let noise = self.prediction_noise(rows * passes, rng, with_log_vars);
+                    let out = plain.forward(stacked, rows * passes, &noise, with_log_vars);
                     (out.values, out.log_vars)
                 }
                 None => self.burn_passes(xs, rows, passes, rng),
@@ -151,7 +154,7 @@ impl NetLearner {
     pub fn predict_committee(&self, states: &[&Observation], rng: &mut SeededRng) -> Result<Committee, NetsError> {
         let t = self.config().committee_passes;
         let dims = self.params.out_dim();
-        let (values, log_vars) = self.passes(states, t, rng)?;
+        let (values, log_vars) = self.passes(states, t, rng, true)?;
         let committee = match self.max_action {
             None => CategoricalCommittee::new(states.len(), t, dims, values).map(Committee::Categorical),
             Some(_) => GaussianCommittee::new(states.len(), t, dims, values, log_vars).map(Committee::Gaussian),
@@ -192,7 +195,7 @@ impl NetLearner {
             self.predict(&[obs])?.values
         } else {
             let mut rng = SeededRng::seed_from_u64(stream);
-            let (values, _) = self.passes(&[obs], passes, &mut rng)?;
+            let (values, _) = self.passes(&[obs], passes, &mut rng, false)?;
             let dims = self.params.out_dim();
             let mut mean = vec![0.0f32; dims];
             for row in values.chunks_exact(dims) {
