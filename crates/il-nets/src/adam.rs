@@ -351,7 +351,7 @@ impl ModuleMapper for Stepper<'_> {
         let shape = like.shape.clone();
         let mut values = to_f32(inner.into_data());
         let grad = to_f32(grad.into_data());
-        crate::cpu::with_avx2(Update {
+        crate::cpu::with_simd(Update {
             adam: self.adam,
             id: id.val(),
             path: &self.path,
@@ -365,7 +365,7 @@ impl ModuleMapper for Stepper<'_> {
     }
 }
 
-/// [`Adam::update`]'s arguments, for `cpu::with_avx2`.
+/// [`Adam::update`]'s arguments, for `cpu::with_simd`.
 struct Update<'a> {
     adam: &'a mut Adam,
     id: u64,

@@ -1,7 +1,7 @@
 //! The CPU's floating-point state and features while a net computes: flush-to-zero, as
 //! TensorFlow does on CPU (the original code's framework), clean AVX registers after faer's
-//! matrix kernels, the hot loops compiled for AVX2 where the CPU has it, and burn-flex's matrix
-//! product on plain buffers.
+//! matrix kernels, the hot loops compiled for AVX-512 or AVX2 where the CPU has them, and
+//! burn-flex's matrix product on plain buffers.
 //!
 //! Adam's first moment of a parameter whose gradient is exactly zero (a bias behind a dead ReLU)
 //! decays by 0.9 per step and becomes subnormal after about 800 steps; x86 arithmetic on subnormal
@@ -77,7 +77,7 @@ unsafe fn zero_upper() {
     std::arch::x86_64::_mm256_zeroupper();
 }
 
-/// A computation for [`with_avx2`]. Only code inlined into the AVX2 copy gets the wider
+/// A computation for [`with_simd`]. Only code inlined into the wide copies gets the wider
 /// registers, so `run` is `#[inline(always)]`, as is every loop it calls; a closure (or a function
 /// passed as one, through its `FnOnce` shim) would be compiled apart, for baseline x86_64, and
 /// merely called.
@@ -86,19 +86,56 @@ pub(crate) trait Kernel {
     fn run(self) -> Self::Output;
 }
 
-/// `kernel.run()`, compiled for AVX2 where the CPU has it (x86_64), else as the crate is built.
+/// The SIMD registers a [`Kernel`] runs in, narrowest first.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub(crate) enum Width {
+    /// Baseline x86_64 (SSE2: four floats), or the target's own build elsewhere.
+    Baseline,
+    /// AVX2: eight floats.
+    Avx2,
+    /// AVX-512 (F, VL, BW, DQ): sixteen floats.
+    Avx512,
+}
+
+/// The widest registers this CPU has (x86_64; [`Width::Baseline`] elsewhere), checked once.
+pub(crate) fn widest() -> Width {
+    #[cfg(target_arch = "x86_64")]
+    {
+        static WIDEST: std::sync::OnceLock<Width> = std::sync::OnceLock::new();
+        *WIDEST.get_or_init(|| {
+            use std::arch::is_x86_feature_detected as has;
+            if has!("avx512f") && has!("avx512vl") && has!("avx512bw") && has!("avx512dq") {
+                Width::Avx512
+            } else if has!("avx2") {
+                Width::Avx2
+            } else {
+                Width::Baseline
+            }
+        })
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    Width::Baseline
+}
+
+/// `kernel.run()`, compiled for the widest registers the CPU has: AVX-512 or AVX2 (x86_64), else
+/// as the crate is built.
 ///
 /// The crate is built for baseline x86_64, whose SIMD registers hold four floats; in the AVX2
-/// copy, loops over a layer's values run eight at a time. The results are the same bits either
-/// way: each float operation is the same IEEE operation at either width, the compiler reorders no
-/// float arithmetic and fuses no multiply-add (FMA is not enabled), and this crate's sums keep
-/// their lanes explicitly (`fused::sum_of_squares`). `avx2_and_baseline_give_the_same_bits`
-/// (`fused_tests.rs`) checks it.
-pub(crate) fn with_avx2<K: Kernel>(kernel: K) -> K::Output {
+/// copy, loops over a layer's values run eight at a time, in the AVX-512 copy sixteen. The results
+/// are the same bits at every width: each float operation is the same IEEE operation at any width,
+/// the compiler reorders no float arithmetic and fuses no multiply and add into one rounding
+/// (Rust never contracts them, with FMA available or not), and this crate's sums keep their lanes
+/// explicitly (`fused::sum_of_squares`). `every_simd_width_gives_the_same_bits` (`fused_tests.rs`)
+/// checks it.
+pub(crate) fn with_simd<K: Kernel>(kernel: K) -> K::Output {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && !baseline_only() {
-        // SAFETY: the CPU has AVX2 (checked above), the one feature `avx2` is compiled for.
-        return unsafe { avx2(kernel) };
+    match widest().min(cap()) {
+        // SAFETY: the CPU has AVX-512 F, VL, BW and DQ (`widest`), the features `avx512` is
+        // compiled for.
+        Width::Avx512 => return unsafe { avx512(kernel) },
+        // SAFETY: the CPU has AVX2 (`widest`), the one feature `avx2` is compiled for.
+        Width::Avx2 => return unsafe { avx2(kernel) },
+        Width::Baseline => {}
     }
     kernel.run()
 }
@@ -107,6 +144,13 @@ pub(crate) fn with_avx2<K: Kernel>(kernel: K) -> K::Output {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn avx2<K: Kernel>(kernel: K) -> K::Output {
+    kernel.run()
+}
+
+/// `kernel.run()`, compiled for AVX-512.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq")]
+fn avx512<K: Kernel>(kernel: K) -> K::Output {
     kernel.run()
 }
 
@@ -162,26 +206,27 @@ pub(crate) fn burn_flex_product(dst: &mut [f32], lhs: &[f32], rhs: &[f32], m: us
 
 #[cfg(test)]
 thread_local! {
-    static BASELINE_ONLY: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    static CAP: std::cell::Cell<Width> = const { std::cell::Cell::new(Width::Avx512) };
 }
 
+/// The widest registers [`with_simd`] may use on this thread (tests narrow it).
+#[cfg(all(test, target_arch = "x86_64"))]
+fn cap() -> Width {
+    CAP.with(|c| c.get())
+}
+
+#[cfg(all(not(test), target_arch = "x86_64"))]
+fn cap() -> Width {
+    Width::Avx512
+}
+
+/// Runs `f` on this thread with every [`with_simd`] inside it in registers no wider than `width`
+/// (for the tests that compare the widths).
 #[cfg(test)]
-fn baseline_only() -> bool {
-    BASELINE_ONLY.with(|b| b.get())
-}
-
-#[cfg(not(test))]
-fn baseline_only() -> bool {
-    false
-}
-
-/// Runs `f` on this thread with every [`with_avx2`] inside it as the crate is built (for the
-/// tests that compare the two).
-#[cfg(test)]
-pub(crate) fn baseline<R>(f: impl FnOnce() -> R) -> R {
-    BASELINE_ONLY.with(|b| b.set(true));
+pub(crate) fn capped<R>(width: Width, f: impl FnOnce() -> R) -> R {
+    let before = CAP.with(|c| c.replace(width));
     let out = f();
-    BASELINE_ONLY.with(|b| b.set(false));
+    CAP.with(|c| c.set(before));
     out
 }
 

@@ -126,7 +126,7 @@ impl Fused {
             sites,
             n_total,
         };
-        crate::cpu::with_avx2(LossAndGradient { fused: self, batch })
+        crate::cpu::with_simd(LossAndGradient { fused: self, batch })
     }
 
     #[inline(always)]
@@ -250,7 +250,7 @@ impl Fused {
     /// [`loss_and_gradient`](Self::loss_and_gradient), each parameter's clipped to `clip_norm`
     /// (L2) first if set; the bias gradients are then cleared for the next step.
     pub(crate) fn step(&mut self, adam: &mut Adam, lr: f32, clip_norm: Option<f32>) {
-        crate::cpu::with_avx2(Step {
+        crate::cpu::with_simd(Step {
             fused: self,
             adam,
             lr,
@@ -317,7 +317,7 @@ struct Batch<'a> {
     n_total: usize,
 }
 
-/// [`Fused::loss_and_gradient`] for `cpu::with_avx2`.
+/// [`Fused::loss_and_gradient`] for `cpu::with_simd`.
 struct LossAndGradient<'a> {
     fused: &'a mut Fused,
     batch: Batch<'a>,
@@ -331,7 +331,7 @@ impl Kernel for LossAndGradient<'_> {
     }
 }
 
-/// [`Fused::step`]'s arguments, for `cpu::with_avx2`.
+/// [`Fused::step`]'s arguments, for `cpu::with_simd`.
 struct Step<'a> {
     fused: &'a mut Fused,
     adam: &'a mut Adam,

@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 
 use burn::optim::GradientsParams;
 use burn::tensor::Tensor;
-use il_core::{Action, Check, Driver, LabelledSet, Observation, SeededRng};
+use il_core::{Action, Check, Driver, LabelledSet, Observation, Policy, SeededRng};
 use rand::{RngExt, SeedableRng};
 
 use crate::config::{DropoutConfig, GaussianLoss, HeadConfig, NetConfig};
@@ -307,9 +307,15 @@ fn the_lane_sums_add_element_i_into_lane_i_mod_8() {
 }
 
 #[test]
-fn avx2_and_baseline_give_the_same_bits() {
-    // Training (plain buffers and burn's graph) and a committee, each run with the loops in AVX2
-    // registers and as built. On a CPU without AVX2 both are the baseline build.
+fn every_simd_width_gives_the_same_bits() {
+    // Training (plain buffers and burn's graph) and a committee, each run with the loops as built
+    // and in every wider copy this CPU has (AVX2, AVX-512). On a CPU without them all runs are the
+    // baseline build.
+    use crate::cpu::{Width, capped, widest};
+    let widths: Vec<Width> = [Width::Avx2, Width::Avx512]
+        .into_iter()
+        .filter(|w| *w <= widest())
+        .collect();
     for (name, config) in cases() {
         for plain in [true, false] {
             let run = || {
@@ -323,9 +329,16 @@ fn avx2_and_baseline_give_the_same_bits() {
                 let committee = learner
                     .predict_committee(&refs, &mut SeededRng::seed_from_u64(2))
                     .unwrap();
-                (weights(&learner), stats.loss.map(f64::to_bits), committee)
+                let actions: Vec<_> = states.iter().map(|s| learner.act(s).unwrap()).collect();
+                (weights(&learner), stats.loss.map(f64::to_bits), committee, actions)
             };
-            assert!(run() == crate::cpu::baseline(run), "{name}, plain buffers {plain}");
+            let baseline = capped(Width::Baseline, run);
+            for &width in &widths {
+                assert!(
+                    capped(width, run) == baseline,
+                    "{name}, plain buffers {plain}, {width:?}"
+                );
+            }
         }
     }
 }

@@ -167,13 +167,14 @@ impl NetLearner {
         }
     }
 
-    /// Copies the observations into one row-major buffer, checking shape and finiteness.
-    fn gather(&self, states: impl ExactSizeIterator<Item = (usize, Observation)>) -> Result<Vec<f32>, NetsError> {
+    /// Copies the observations into one row-major buffer, checking shape and finiteness (the
+    /// first bad row's error).
+    fn gather<'a>(&self, states: impl ExactSizeIterator<Item = &'a Observation>) -> Result<Vec<f32>, NetsError> {
         let config = self.config();
         let d = self.params.obs_len();
         let mlp = self.model.convs.is_empty();
         let mut buf = vec![0.0f32; states.len() * d];
-        for (row, (index, obs)) in states.enumerate() {
+        for ((index, obs), out) in states.enumerate().zip(buf.chunks_exact_mut(d.max(1))) {
             let fits = if mlp {
                 obs.len() == d
             } else {
@@ -186,9 +187,11 @@ impl NetLearner {
                     got: obs.shape().to_vec(),
                 });
             }
-            let out = &mut buf[row * d..(row + 1) * d];
             obs.write_to(out);
-            if let Some(position) = out.iter().position(|x| !x.is_finite()) {
+            // Every value tested without an early exit (one SIMD pass), the position found only
+            // for a bad row.
+            if !out.iter().fold(true, |all, x| all & x.is_finite()) {
+                let position = out.iter().position(|x| !x.is_finite()).expect("a value is not finite");
                 return Err(NetsError::ObservationNotFinite {
                     index,
                     position,
@@ -200,7 +203,7 @@ impl NetLearner {
     }
 
     pub(crate) fn gather_refs(&self, states: &[&Observation]) -> Result<Vec<f32>, NetsError> {
-        self.gather(states.iter().map(|o| (*o).clone()).enumerate())
+        self.gather(states.iter().copied())
     }
 
     /// Checks the labels and lays them out as training targets: one-hot rows or action values.
@@ -282,7 +285,7 @@ impl NetLearner {
             return Err(NetsError::EmptyData);
         }
         let n = data.len();
-        let x_all = self.gather(data.observations().iter().cloned().enumerate())?;
+        let x_all = self.gather(data.observations().iter())?;
         let y_all = self.targets(data)?;
         let d = self.params.obs_len();
         let dims = self.params.out_dim();

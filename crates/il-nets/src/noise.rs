@@ -142,10 +142,10 @@ pub(crate) fn uniforms(rng: &mut SeededRng, count: usize) -> Vec<f32> {
 
 /// [`logistic`] of every value of `u`, in place.
 pub(crate) fn logistic_in_place(u: &mut [f32], eps: f32) {
-    crate::cpu::with_avx2(Logistic { u, eps })
+    crate::cpu::with_simd(Logistic { u, eps })
 }
 
-/// [`logistic_in_place`]'s arguments, for `cpu::with_avx2`.
+/// [`logistic_in_place`]'s arguments, for `cpu::with_simd`.
 struct Logistic<'a> {
     u: &'a mut [f32],
     eps: f32,
@@ -262,7 +262,7 @@ impl ConcreteRate {
 
     /// [`mask`](Self::mask) of every draw of `z`, in place.
     pub(crate) fn masks_in_place(&self, z: &mut [f32]) {
-        crate::cpu::with_avx2(Masks { rate: self, z })
+        crate::cpu::with_simd(Masks { rate: self, z })
     }
 
     /// The mask and its derivative in the logit, `dm/da = m (p - sigmoid(d) b' / t)` (the
@@ -275,7 +275,7 @@ impl ConcreteRate {
     }
 
     /// [`mask_and_slope`](Self::mask_and_slope) of every draw of `z`, into `masks` and `slopes`.
-    /// Inlined into the training step (`fused.rs`), which runs in AVX2 registers.
+    /// Inlined into the training step (`fused.rs`), which runs in the widest registers.
     #[inline(always)]
     pub(crate) fn masks_and_slopes(&self, z: &[f32], masks: &mut [f32], slopes: &mut [f32]) {
         for ((m, s), &z) in masks.iter_mut().zip(slopes.iter_mut()).zip(z) {
@@ -284,7 +284,7 @@ impl ConcreteRate {
     }
 }
 
-/// [`ConcreteRate::masks_in_place`]'s arguments, for `cpu::with_avx2`.
+/// [`ConcreteRate::masks_in_place`]'s arguments, for `cpu::with_simd`.
 struct Masks<'a> {
     rate: &'a ConcreteRate,
     z: &'a mut [f32],

@@ -83,7 +83,7 @@ impl PlainNet {
     /// dense layer, or none: the deterministic net); the log-variances only if `log_vars` (and
     /// the head has them), else `noise` may leave out the log-variance head's site.
     pub(crate) fn forward(&self, x: Vec<f32>, rows: usize, noise: &Noise, log_vars: bool) -> Outputs {
-        crate::cpu::with_avx2(Forward {
+        crate::cpu::with_simd(Forward {
             net: self,
             input: x,
             noise,
@@ -171,7 +171,7 @@ impl PlainNet {
     }
 }
 
-/// [`PlainNet::forward_inline`]'s arguments, for `cpu::with_avx2`.
+/// [`PlainNet::forward_inline`]'s arguments, for `cpu::with_simd`.
 struct Forward<'a> {
     net: &'a PlainNet,
     input: Vec<f32>,
