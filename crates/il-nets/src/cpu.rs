@@ -154,6 +154,100 @@ fn avx512<K: Kernel>(kernel: K) -> K::Output {
     kernel.run()
 }
 
+/// ChaCha's block function with 8 rounds on the sixteen blocks of counters `block` to `block + 15`
+/// of `state` (its counter words, 12 and 13, are set here), in AVX-512 registers: `out[16 b + w]`
+/// is word `w` of block `block + b`, as the stream gives them. `None` where the CPU (or a test's
+/// [`capped`]) has no AVX-512: the stream's own generator is then as fast (`chacha.rs`).
+pub(crate) fn chacha8_blocks16(state: &[u32; 16], block: u64, out: &mut [u32; 256]) -> Option<()> {
+    #[cfg(target_arch = "x86_64")]
+    if widest().min(cap()) == Width::Avx512 {
+        // SAFETY: the CPU has AVX-512 F (`widest`), the feature `chacha8_avx512` is compiled for.
+        unsafe { chacha8_avx512(state, block, out) };
+        return Some(());
+    }
+    let _ = (state, block, out);
+    None
+}
+
+/// [`chacha8_blocks16`] on a CPU with AVX-512 F: register `x[w]` holds word `w` of the sixteen
+/// blocks, one block per lane, then a 16 x 16 transposition puts each block's words together.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn chacha8_avx512(state: &[u32; 16], block: u64, out: &mut [u32; 256]) {
+    use std::arch::x86_64::*;
+    let mut x = [_mm512_setzero_si512(); 16];
+    for (row, &word) in x.iter_mut().zip(state) {
+        *row = _mm512_set1_epi32(word as i32);
+    }
+    let (mut low, mut high) = ([0u32; 16], [0u32; 16]);
+    for l in 0..16 {
+        let counter = block.wrapping_add(l as u64);
+        low[l] = counter as u32;
+        high[l] = (counter >> 32) as u32;
+    }
+    // SAFETY: each array holds the 64 bytes one unaligned load reads.
+    unsafe {
+        x[12] = _mm512_loadu_si512(low.as_ptr().cast());
+        x[13] = _mm512_loadu_si512(high.as_ptr().cast());
+    }
+    let initial = x;
+    let quarter = |x: &mut [__m512i; 16], [a, b, c, d]: [usize; 4]| {
+        x[a] = _mm512_add_epi32(x[a], x[b]);
+        x[d] = _mm512_rol_epi32::<16>(_mm512_xor_si512(x[d], x[a]));
+        x[c] = _mm512_add_epi32(x[c], x[d]);
+        x[b] = _mm512_rol_epi32::<12>(_mm512_xor_si512(x[b], x[c]));
+        x[a] = _mm512_add_epi32(x[a], x[b]);
+        x[d] = _mm512_rol_epi32::<8>(_mm512_xor_si512(x[d], x[a]));
+        x[c] = _mm512_add_epi32(x[c], x[d]);
+        x[b] = _mm512_rol_epi32::<7>(_mm512_xor_si512(x[b], x[c]));
+    };
+    for _ in 0..4 {
+        quarter(&mut x, [0, 4, 8, 12]);
+        quarter(&mut x, [1, 5, 9, 13]);
+        quarter(&mut x, [2, 6, 10, 14]);
+        quarter(&mut x, [3, 7, 11, 15]);
+        quarter(&mut x, [0, 5, 10, 15]);
+        quarter(&mut x, [1, 6, 11, 12]);
+        quarter(&mut x, [2, 7, 8, 13]);
+        quarter(&mut x, [3, 4, 9, 14]);
+    }
+    for (row, start) in x.iter_mut().zip(&initial) {
+        *row = _mm512_add_epi32(*row, *start);
+    }
+    // Transposition. After the 32-bit and 64-bit unpacks, 128-bit lane q of `b[4m + c]` holds
+    // words 4m..4m+3 of block 4q + c; two rounds of 128-bit lane shuffles gather block j's four
+    // pieces (m = 0..3) into one register.
+    let mut a = [_mm512_setzero_si512(); 16];
+    for k in 0..8 {
+        a[2 * k] = _mm512_unpacklo_epi32(x[2 * k], x[2 * k + 1]);
+        a[2 * k + 1] = _mm512_unpackhi_epi32(x[2 * k], x[2 * k + 1]);
+    }
+    let mut b = [_mm512_setzero_si512(); 16];
+    for m in 0..4 {
+        b[4 * m] = _mm512_unpacklo_epi64(a[4 * m], a[4 * m + 2]);
+        b[4 * m + 1] = _mm512_unpackhi_epi64(a[4 * m], a[4 * m + 2]);
+        b[4 * m + 2] = _mm512_unpacklo_epi64(a[4 * m + 1], a[4 * m + 3]);
+        b[4 * m + 3] = _mm512_unpackhi_epi64(a[4 * m + 1], a[4 * m + 3]);
+    }
+    for c in 0..4 {
+        // 0x88 takes 128-bit lanes 0 and 2 of each operand, 0xdd lanes 1 and 3.
+        let s0 = _mm512_shuffle_i32x4::<0x88>(b[c], b[4 + c]);
+        let s1 = _mm512_shuffle_i32x4::<0xdd>(b[c], b[4 + c]);
+        let s2 = _mm512_shuffle_i32x4::<0x88>(b[8 + c], b[12 + c]);
+        let s3 = _mm512_shuffle_i32x4::<0xdd>(b[8 + c], b[12 + c]);
+        let blocks = [
+            (c, _mm512_shuffle_i32x4::<0x88>(s0, s2)),
+            (4 + c, _mm512_shuffle_i32x4::<0x88>(s1, s3)),
+            (8 + c, _mm512_shuffle_i32x4::<0xdd>(s0, s2)),
+            (12 + c, _mm512_shuffle_i32x4::<0xdd>(s1, s3)),
+        ];
+        for (j, words) in blocks {
+            // SAFETY: block j's 16 words are `out[16 j..16 j + 16]`, inside the 256.
+            unsafe { _mm512_storeu_si512(out[16 * j..16 * j + 16].as_mut_ptr().cast(), words) };
+        }
+    }
+}
+
 /// Matrix products of burn-flex's size or more run on every core, as burn-flex 0.22.1's
 /// `PARALLEL_THRESHOLD` (`m n k`, the same bits either way).
 const BURN_FLEX_PARALLEL: usize = 192 * 192 * 192;

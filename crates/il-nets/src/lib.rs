@@ -12,6 +12,9 @@ mod adam;
 mod adam_tests;
 #[cfg(test)]
 mod bound_tests;
+mod chacha;
+#[cfg(test)]
+mod chacha_tests;
 #[cfg(test)]
 mod concrete_tests;
 mod config;

@@ -2,7 +2,6 @@
 //! noise (training) or relaxed masks (predictions), drawn from the learner's seeded streams.
 
 use il_core::SeededRng;
-use rand::RngExt;
 
 use crate::config::DropoutConfig;
 use crate::cpu::Kernel;
@@ -130,10 +129,11 @@ pub(crate) fn concrete_draws(rng: &mut SeededRng, count: usize, eps: f32) -> Vec
 
 /// `count` uniforms in [0, 1) from `rng`: the values of as many `rng.random::<f32>()` calls (the
 /// top 24 bits of one `u32` each, times 2^-24), the `u32`s drawn in one bulk fill, which takes
-/// the stream's words in the same order (`uniforms_are_one_random_f32_per_word_in_order`).
+/// the stream's words in the same order (`uniforms_are_one_random_f32_per_word_in_order`), sixteen
+/// blocks of the stream at a time (`chacha.rs`).
 pub(crate) fn uniforms(rng: &mut SeededRng, count: usize) -> Vec<f32> {
     let mut words = vec![0u32; count];
-    rng.fill(&mut words[..]);
+    crate::chacha::fill_words(rng, &mut words);
     let scale = 1.0 / (1u32 << 24) as f32;
     // `w >> 8` is below 2^24, so through `i32` it converts exactly as through `u32`, and the
     // signed conversion is one SIMD instruction where the unsigned one is not.
