@@ -25,7 +25,19 @@ const SIGMA: [u32; 4] = [0x6170_7865, 0x3320_646e, 0x7962_2d32, 0x6b20_6574];
 
 /// Fills `out` with the next `out.len()` words of `rng`, as `rng.fill(out)` does, and moves `rng`
 /// past them.
+#[cfg(test)]
 pub(crate) fn fill_words(rng: &mut SeededRng, out: &mut [u32]) {
+    let mut filled = 0;
+    for_each_word_run(rng, out.len(), |run| {
+        out[filled..filled + run.len()].copy_from_slice(run);
+        filled += run.len();
+    });
+}
+
+/// Hands the next `count` words of `rng` to `take` in consecutive runs, in order, as `rng.fill`
+/// would write them, and moves `rng` past them; the caller keeps only what it makes of them (no
+/// buffer of all the words is filled first).
+pub(crate) fn for_each_word_run(rng: &mut SeededRng, count: usize, mut take: impl FnMut(&[u32])) {
     let start = rng.get_word_pos();
     let mut state = [0u32; WORDS];
     state[..4].copy_from_slice(&SIGMA);
@@ -38,18 +50,20 @@ pub(crate) fn fill_words(rng: &mut SeededRng, out: &mut [u32]) {
     // The block counter is 64 bits: the generator cycles after 2^64 blocks.
     let mut block = (start / WORDS as u128) as u64;
     let mut skip = (start % WORDS as u128) as usize;
-    let mut filled = 0;
+    let mut left = count;
     let mut words = [0u32; LANES * WORDS];
-    while filled < out.len() {
+    while left > 0 {
         if crate::cpu::chacha8_blocks16(&state, block, &mut words).is_none() {
-            rng.fill(out);
+            let mut all = vec![0u32; count];
+            rng.fill(&mut all[..]);
+            take(&all);
             return;
         }
-        let take = (LANES * WORDS - skip).min(out.len() - filled);
-        out[filled..filled + take].copy_from_slice(&words[skip..skip + take]);
-        filled += take;
+        let n = (LANES * WORDS - skip).min(left);
+        take(&words[skip..skip + n]);
+        left -= n;
         skip = 0;
         block = block.wrapping_add(LANES as u64);
     }
-    rng.set_word_pos(start + out.len() as u128);
+    rng.set_word_pos(start + count as u128);
 }

@@ -260,25 +260,38 @@ impl Fused {
 
     #[inline(always)]
     fn step_inline(&mut self, adam: &mut Adam, lr: f32, clip_norm: Option<f32>) {
-        let scale = |g: &[f32]| {
+        // Each parameter's clipping scale, from the gradient norms all computed first (the
+        // kernels' sums side by side, `sums_of_squares`); the rate logits' single values last.
+        let scales: Vec<[f32; 2]> = match clip_norm {
+            None => vec![[1.0; 2]; self.layers.len()],
+            Some(max) => {
+                let grads: Vec<&[f32]> = self.layers.iter().flat_map(|l| [&l.d_w[..], &l.d_b[..]]).collect();
+                let scale = |squares: f32| (max / (squares.sqrt() + f32::MIN_POSITIVE)).min(1.0);
+                sums_of_squares(&grads)
+                    .chunks_exact(2)
+                    .map(|s| [scale(s[0]), scale(s[1])])
+                    .collect()
+            }
+        };
+        let rate_scale = |g: f32| {
             clip_norm.map_or(1.0, |max| {
-                let norm = sum_of_squares(g).sqrt();
+                let norm = sum_of_squares(&[g]).sqrt();
                 (max / (norm + f32::MIN_POSITIVE)).min(1.0)
             })
         };
-        for layer in &mut self.layers {
+        for (layer, [w_scale, b_scale]) in self.layers.iter_mut().zip(scales) {
             let [w_id, b_id] = layer.ids;
             let d_a = [layer.d_a];
             // A layer has a rate logit and its id together, or neither.
             let mut a = [layer.a.unwrap_or(0.0)];
-            let rate = layer.a_id.map(|id| (id, &mut a[..], &d_a[..]));
+            let rate = layer.a_id.map(|id| (id, &mut a[..], &d_a[..], rate_scale(d_a[0])));
             let params = [
-                (w_id, &mut layer.w[..], &layer.d_w[..]),
-                (b_id, &mut layer.b[..], &layer.d_b[..]),
+                (w_id, &mut layer.w[..], &layer.d_w[..], w_scale),
+                (b_id, &mut layer.b[..], &layer.d_b[..], b_scale),
             ];
-            for (id, values, grad) in params.into_iter().chain(rate) {
+            for (id, values, grad, scale) in params.into_iter().chain(rate) {
                 let (path, shape) = &self.paths[&id];
-                adam.update(id, path, shape, values, grad, scale(grad), lr);
+                adam.update(id, path, shape, values, grad, scale, lr);
             }
             layer.a = layer.a.map(|_| a[0]);
             layer.d_b.iter_mut().for_each(|g| *g = 0.0);
@@ -366,6 +379,53 @@ pub(crate) fn sum_of_squares(v: &[f32]) -> f32 {
         *lane += x * x;
     }
     pairwise(lanes)
+}
+
+/// [`sum_of_squares`] of each slice. Two slices of one length are summed side by side in one loop:
+/// each sum is one chain of dependent additions per lane, so the two chains take about the time
+/// of one (the Fetch net's two 256 x 256 kernels, 65,536 values each); each keeps its own order,
+/// so every sum has the bits of `sum_of_squares`.
+#[inline(always)]
+pub(crate) fn sums_of_squares(slices: &[&[f32]]) -> Vec<f32> {
+    let mut sums: Vec<Option<f32>> = vec![None; slices.len()];
+    for i in 0..slices.len() {
+        if sums[i].is_some() {
+            continue;
+        }
+        let partner = (i + 1..slices.len()).find(|&j| sums[j].is_none() && slices[j].len() == slices[i].len());
+        match partner {
+            Some(j) => {
+                let (a, b) = sum_of_squares_pair(slices[i], slices[j]);
+                (sums[i], sums[j]) = (Some(a), Some(b));
+            }
+            None => sums[i] = Some(sum_of_squares(slices[i])),
+        }
+    }
+    sums.into_iter().map(|s| s.expect("every slice summed")).collect()
+}
+
+/// [`sum_of_squares`] of two slices of one length, in one loop.
+#[inline(always)]
+fn sum_of_squares_pair(a: &[f32], b: &[f32]) -> (f32, f32) {
+    assert_eq!(a.len(), b.len(), "two slices of one length");
+    let (a8, b8) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (a8.remainder(), b8.remainder());
+    let (mut la, mut lb) = ([0.0f32; 8], [0.0f32; 8]);
+    for (ca, cb) in a8.zip(b8) {
+        for (lane, x) in la.iter_mut().zip(ca) {
+            *lane += x * x;
+        }
+        for (lane, x) in lb.iter_mut().zip(cb) {
+            *lane += x * x;
+        }
+    }
+    for (lane, x) in la.iter_mut().zip(ra) {
+        *lane += x * x;
+    }
+    for (lane, x) in lb.iter_mut().zip(rb) {
+        *lane += x * x;
+    }
+    (pairwise(la), pairwise(lb))
 }
 
 /// The sum of `(a[i] b[i]) c[i]` in the lanes of [`sum_of_squares`].

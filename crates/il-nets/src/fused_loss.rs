@@ -3,7 +3,7 @@
 //! as `NetLearner::loss` computes them through burn's graph.
 
 use crate::config::{Backend, DropoutConfig, HeadConfig, NetParams, TrunkConfig};
-use crate::fused::{Fused, sum_of_squares};
+use crate::fused::{Fused, sum_of_squares, sums_of_squares};
 
 /// The loss settings, as `NetLearner::loss` reads them, of the learners that train on plain
 /// buffers: every MLP on the flex backend. `None` for the convolution nets and for the ndarray
@@ -180,11 +180,12 @@ impl Fused {
         let w_reg = length_scale * length_scale / n;
         let d_reg = 2.0 / n;
         let mut total = 0.0f32;
-        for layer in &mut self.layers {
+        let weights: Vec<&[f32]> = self.layers.iter().map(|l| &l.w[..]).collect();
+        let all_squares = sums_of_squares(&weights);
+        for (layer, squares) in self.layers.iter_mut().zip(all_squares) {
             let a = layer.a.expect("concrete dropout gives every dense layer a rate");
             let p = 1.0 / (1.0 + (-a).exp());
             let q = 1.0 / (1.0 + a.exp());
-            let squares = sum_of_squares(&layer.w);
             let k = layer.k as f32;
             total += copies * (w_reg * squares / q + d_reg * k * (p * p.ln() + q * q.ln()));
             if l2 > 0.0 {

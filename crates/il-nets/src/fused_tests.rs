@@ -297,6 +297,10 @@ fn the_lane_sums_add_element_i_into_lane_i_mod_8() {
             squares.to_bits(),
             "squares of {len}"
         );
+        let pair = fused::sums_of_squares(&[a, &b[..len.min(3)], b]);
+        let squares_b = reference(&mut b.iter().map(|x| x * x));
+        assert_eq!(pair[0].to_bits(), squares.to_bits(), "squares of {len}, beside another");
+        assert_eq!(pair[2].to_bits(), squares_b.to_bits(), "the other's of {len}");
         let products = reference(&mut a.iter().zip(b).zip(c).map(|((x, y), z)| x * y * z));
         assert_eq!(
             fused::sum_of_products(a, b, c).to_bits(),

@@ -132,12 +132,14 @@ pub(crate) fn concrete_draws(rng: &mut SeededRng, count: usize, eps: f32) -> Vec
 /// the stream's words in the same order (`uniforms_are_one_random_f32_per_word_in_order`), sixteen
 /// blocks of the stream at a time (`chacha.rs`).
 pub(crate) fn uniforms(rng: &mut SeededRng, count: usize) -> Vec<f32> {
-    let mut words = vec![0u32; count];
-    crate::chacha::fill_words(rng, &mut words);
     let scale = 1.0 / (1u32 << 24) as f32;
+    let mut out = Vec::with_capacity(count);
     // `w >> 8` is below 2^24, so through `i32` it converts exactly as through `u32`, and the
     // signed conversion is one SIMD instruction where the unsigned one is not.
-    words.into_iter().map(|w| scale * ((w >> 8) as i32) as f32).collect()
+    crate::chacha::for_each_word_run(rng, count, |words| {
+        out.extend(words.iter().map(|&w| scale * ((w >> 8) as i32) as f32))
+    });
+    out
 }
 
 /// [`logistic`] of every value of `u`, in place.
