@@ -129,7 +129,7 @@ pub(crate) fn widest() -> Width {
 /// checks it.
 pub(crate) fn with_simd<K: Kernel>(kernel: K) -> K::Output {
     #[cfg(target_arch = "x86_64")]
-    match widest().min(cap()) {
+    match usable() {
         // SAFETY: the CPU has AVX-512 F, VL, BW and DQ (`widest`), the features `avx512` is
         // compiled for.
         Width::Avx512 => return unsafe { avx512(kernel) },
@@ -138,6 +138,12 @@ pub(crate) fn with_simd<K: Kernel>(kernel: K) -> K::Output {
         Width::Baseline => {}
     }
     kernel.run()
+}
+
+/// The widest registers this thread may use: the CPU's, no wider than a test's [`capped`].
+#[cfg(target_arch = "x86_64")]
+fn usable() -> Width {
+    widest().min(cap())
 }
 
 /// `kernel.run()`, compiled for AVX2.
@@ -160,7 +166,7 @@ fn avx512<K: Kernel>(kernel: K) -> K::Output {
 /// [`capped`]) has no AVX-512: the stream's own generator is then as fast (`chacha.rs`).
 pub(crate) fn chacha8_blocks16(state: &[u32; 16], block: u64, out: &mut [u32; 256]) -> Option<()> {
     #[cfg(target_arch = "x86_64")]
-    if widest().min(cap()) == Width::Avx512 {
+    if usable() == Width::Avx512 {
         // SAFETY: the CPU has AVX-512 F (`widest`), the feature `chacha8_avx512` is compiled for.
         unsafe { chacha8_avx512(state, block, out) };
         return Some(());

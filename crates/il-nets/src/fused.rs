@@ -260,31 +260,28 @@ impl Fused {
 
     #[inline(always)]
     fn step_inline(&mut self, adam: &mut Adam, lr: f32, clip_norm: Option<f32>) {
-        // Each parameter's clipping scale, from the gradient norms all computed first (the
-        // kernels' sums side by side, `sums_of_squares`); the rate logits' single values last.
+        // Each parameter's clipping scale from its gradient's sum of squares: the kernels' and
+        // biases' all computed first (two kernels side by side, `sums_of_squares`), the rate
+        // logits' single values as they come.
+        let scale = |squares: f32| clip_norm.map_or(1.0, |max| (max / (squares.sqrt() + f32::MIN_POSITIVE)).min(1.0));
         let scales: Vec<[f32; 2]> = match clip_norm {
             None => vec![[1.0; 2]; self.layers.len()],
-            Some(max) => {
+            Some(_) => {
                 let grads: Vec<&[f32]> = self.layers.iter().flat_map(|l| [&l.d_w[..], &l.d_b[..]]).collect();
-                let scale = |squares: f32| (max / (squares.sqrt() + f32::MIN_POSITIVE)).min(1.0);
                 sums_of_squares(&grads)
                     .chunks_exact(2)
                     .map(|s| [scale(s[0]), scale(s[1])])
                     .collect()
             }
         };
-        let rate_scale = |g: f32| {
-            clip_norm.map_or(1.0, |max| {
-                let norm = sum_of_squares(&[g]).sqrt();
-                (max / (norm + f32::MIN_POSITIVE)).min(1.0)
-            })
-        };
         for (layer, [w_scale, b_scale]) in self.layers.iter_mut().zip(scales) {
             let [w_id, b_id] = layer.ids;
             let d_a = [layer.d_a];
             // A layer has a rate logit and its id together, or neither.
             let mut a = [layer.a.unwrap_or(0.0)];
-            let rate = layer.a_id.map(|id| (id, &mut a[..], &d_a[..], rate_scale(d_a[0])));
+            let rate = layer
+                .a_id
+                .map(|id| (id, &mut a[..], &d_a[..], scale(sum_of_squares(&d_a))));
             let params = [
                 (w_id, &mut layer.w[..], &layer.d_w[..], w_scale),
                 (b_id, &mut layer.b[..], &layer.d_b[..], b_scale),
@@ -371,14 +368,18 @@ pub(crate) fn sum_of_squares(v: &[f32]) -> f32 {
     let rest = chunks.remainder();
     let mut lanes = [0.0f32; 8];
     for chunk in chunks {
-        for (lane, x) in lanes.iter_mut().zip(chunk) {
-            *lane += x * x;
-        }
+        add_squares(&mut lanes, chunk);
     }
-    for (lane, x) in lanes.iter_mut().zip(rest) {
+    add_squares(&mut lanes, rest);
+    pairwise(lanes)
+}
+
+/// Adds `values[i]^2` into `lanes[i]`, for up to eight values.
+#[inline(always)]
+fn add_squares(lanes: &mut [f32; 8], values: &[f32]) {
+    for (lane, x) in lanes.iter_mut().zip(values) {
         *lane += x * x;
     }
-    pairwise(lanes)
 }
 
 /// [`sum_of_squares`] of each slice. Two slices of one length are summed side by side in one loop:
@@ -412,19 +413,11 @@ fn sum_of_squares_pair(a: &[f32], b: &[f32]) -> (f32, f32) {
     let (ra, rb) = (a8.remainder(), b8.remainder());
     let (mut la, mut lb) = ([0.0f32; 8], [0.0f32; 8]);
     for (ca, cb) in a8.zip(b8) {
-        for (lane, x) in la.iter_mut().zip(ca) {
-            *lane += x * x;
-        }
-        for (lane, x) in lb.iter_mut().zip(cb) {
-            *lane += x * x;
-        }
+        add_squares(&mut la, ca);
+        add_squares(&mut lb, cb);
     }
-    for (lane, x) in la.iter_mut().zip(ra) {
-        *lane += x * x;
-    }
-    for (lane, x) in lb.iter_mut().zip(rb) {
-        *lane += x * x;
-    }
+    add_squares(&mut la, ra);
+    add_squares(&mut lb, rb);
     (pairwise(la), pairwise(lb))
 }
 
